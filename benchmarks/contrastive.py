@@ -36,7 +36,8 @@ def main(argv=None) -> int:
     # A private cache: the figures must include training from scratch.
     os.environ["MRD_CACHE"] = tempfile.mkdtemp(prefix="mrd-bench-contrastive-")
 
-    from mrdlib import profiles, zoo
+    from mrdlib import profiles
+    from mrdlib.course import zoo
     from mrdlib.contrastive import (ContrastiveConfig, diagonal_score, retrieval_metrics,
                                     similarity_matrix, train_contrastive)
     from mrdlib.io_utils import atomic_write_text

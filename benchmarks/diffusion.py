@@ -5,7 +5,7 @@ stage 1, stage 2 and the diffusion-only baseline on held-out synthetic songs.
 
 Figures (all measured here, one torch thread):
 
-- ``train_seconds``: the tiny zoo model's training (data preparation + ``ZOO_TRAIN['tiny']``
+- ``train_seconds``: the tiny zoo model's training (data preparation + ``Profile.tiny().diffusion_train``
   steps), what notebook 07 pays on a clean machine; ``train_seconds_bench``: each benchmark model
   (``BENCH_STEPS`` steps, the same budget for the retrieval model and the baseline).
 - ``refine_seconds_60s``: ``refine`` of a 60-s synthetic song (stage-1 output given; music
@@ -62,14 +62,14 @@ def _seams(n_frames: int, window: int) -> np.ndarray:
 def main() -> int:
     import torch
     torch.set_num_threads(1)
-    from mrdlib import audio, zoo
+    from mrdlib import audio
+    from mrdlib.course import zoo
     from mrdlib.data import synth
     from mrdlib.diffusion import refine
-    from mrdlib.diffusion.data import stage1_candidates
-    from mrdlib.diffusion.zoo import diffusion
+    from mrdlib.course.zoo import diffusion
     from mrdlib.metrics import pfc, quality_metrics
-    from mrdlib.smoothing import SmoothingConfig, seam_roughness
-    from mrdlib.stage1 import Embedder, build_graph, stage1
+    from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness
+    from mrdlib.graph.stage1 import Embedder, build_graph, stage1
 
     figures = {"load_average_at_start": list(os.getloadavg()), "bench_steps": BENCH_STEPS,
                "sdedit_strength": SDEDIT_STRENGTH}
@@ -100,7 +100,7 @@ def main() -> int:
     song = synth.make_song("HO", 60.0, 11, sr=22050)
     feats = audio.music_features(song.audio, song.sr)
     s1 = stage1(feats, graph, emb)
-    cands = stage1_candidates(s1, graph)
+    cands = s1.candidate_motion(graph)
     out, t_ref = _timed(refine, s1.motion_mg, feats, cands, model, seed=SEED)
     figures["refine_seconds_60s"] = t_ref
     figures["refine_frames_60s"] = len(out)
@@ -115,7 +115,7 @@ def main() -> int:
     for i, it in enumerate(ds.split("test")):
         f = audio.music_features(it.audio, it.sr)
         r1 = stage1(f, graph, emb)
-        c = stage1_candidates(r1, graph)
+        c = r1.candidate_motion(graph)
         outs = {"stage1": r1.motion_mg, "ground_truth": it.motion.crop(0, min(len(it.motion), len(f))),
                 "stage2": refine(r1.motion_mg, f, c, model, seed=SEED + i, **SMOOTH),
                 "stage2_sdedit": refine(r1.motion_mg, f, c, model, seed=SEED + i, **SDEDIT, **SMOOTH),

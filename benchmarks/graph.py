@@ -100,7 +100,7 @@ def bench_stubs(window: int) -> dict:
 
 def bas_of(motion, feats) -> float:
     from mrdlib.metrics import beat_align_score
-    from mrdlib.stage1 import BEAT_COLUMN
+    from mrdlib.graph.stage1 import BEAT_COLUMN
     beats = np.flatnonzero(feats[:, BEAT_COLUMN] > 0.5) / 30.0
     return float(beat_align_score(motion.joints(), beats, 30))
 
@@ -110,8 +110,8 @@ def _embedder():
     would dominate the benchmark), else the untrained rhythm baseline ``beat_embedder``.
     ``MRD_BENCH_EMBEDDER=contrastive`` forces the model (training it if needed)."""
     import glob
-    from mrdlib import zoo
-    from mrdlib.stage1 import Embedder, beat_embedder
+    from mrdlib.course import zoo
+    from mrdlib.graph.stage1 import Embedder, beat_embedder
     want = os.environ.get("MRD_BENCH_EMBEDDER", "auto")
     cached = glob.glob(str(zoo.cache_dir() / "models" / "contrastive-tiny-*"))
     if want == "contrastive" or (want == "auto" and cached):
@@ -124,8 +124,8 @@ def main() -> int:
     torch.set_num_threads(1)
     from mrdlib import audio
     from mrdlib.data import synth
-    from mrdlib.smoothing import SmoothingConfig, seam_roughness
-    from mrdlib.stage1 import (BEAT_COLUMN, Stage1Config, beat_embedder, build_graph,
+    from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness
+    from mrdlib.graph.stage1 import (BEAT_COLUMN, Stage1Config, beat_embedder, build_graph,
                                random_walk_motion, stage1)
 
     figures = {"load_average_at_start": list(os.getloadavg())}
@@ -153,7 +153,7 @@ def main() -> int:
     joints = res.motion_mg.joints()
     blend = SmoothingConfig().blend_frames(30)
     figures["seam_ratio"] = seam_roughness(joints, res.stitch.seams, blend).ratio_mean
-    from mrdlib.stage1 import assemble
+    from mrdlib.graph.stage1 import assemble
     before = assemble(graph, res.path, res.windows, SmoothingConfig(method="none"))
     figures["seam_ratio_before"] = seam_roughness(before.motion.joints(), before.seams, blend).ratio_mean
     figures["n_seams_10min"] = int(len(res.stitch.seams))

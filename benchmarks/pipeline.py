@@ -66,7 +66,7 @@ def worker(wav: str, out_json: str) -> None:
     """In a fresh process: fit (cached models), generate ``wav`` with stage 1, then stage 2."""
     import torch
     torch.set_num_threads(1)
-    from mrdlib.pipeline import MotionRAGDiff
+    from mrdlib.course.pipeline import MotionRAGDiff
     t0 = time.perf_counter()
     pipe = MotionRAGDiff.fit(progress=False)
     t1 = time.perf_counter()

@@ -28,7 +28,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import AudioError, MrdError
+from .errors import AudioError, MrdError, TruncatedAudioWarning
 
 FEATURE_FPS = 30                      #: frames per second of every music feature (= motion fps)
 HOP = 512                             #: STFT hop in samples at FEATURE_SR: one hop = one frame
@@ -42,6 +42,9 @@ BEAT_TIGHTNESS = 100.0                #: librosa beat_track tightness used by ED
 START_BPM = 120.0                     #: the beat tracker's tempo prior (librosa's default)
 MIN_DURATION_S = 0.5                  #: shorter audio cannot hold a beat; refused by load_audio
 SILENCE_PEAK = 1e-4                   #: peak |amplitude| below this (-80 dBFS) counts as silent
+MAX_PEAK = 1e6                        #: peak |amplitude| above this is not audio (float PCM is +-1)
+MIN_FILE_SR, MAX_FILE_SR = 1000, 384000   #: sample rates a file's header may declare
+MAX_DURATION_S = 30 * 60              #: longest audio a file may declare (checked before decoding)
 
 #: Which columns of ``music_features`` hold which feature, for plotting parts.
 FEATURE_SLICES: dict[str, slice] = {
@@ -51,6 +54,8 @@ FEATURE_SLICES: dict[str, slice] = {
     "onset_peaks": slice(33, 34),
     "beats": slice(34, 35),
 }
+BEAT_COLUMN = FEATURE_SLICES["beats"].start   #: the one-hot beat column (34) of ``music_features``
+SPECTROGRAM_SR = 16000                #: audio rate of the spectrogram music encoder (Wav2CLIP)
 _PITCH_CLASSES = ("C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B")
 #: One name per column of ``music_features``.
 FEATURE_NAMES: tuple[str, ...] = (
@@ -77,7 +82,11 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
     (librosa's ``soxr_hq``).
 
     Raises ``AudioError`` naming the file for missing, empty, corrupt, non-finite, silent
-    (peak below ``SILENCE_PEAK``) or too short (< ``min_duration_s``) input.
+    (peak below ``SILENCE_PEAK``), too loud to be audio (peak above ``MAX_PEAK``) or too short
+    (< ``min_duration_s``) input, and for a file whose header declares a sample rate outside
+    ``MIN_FILE_SR``..``MAX_FILE_SR`` or more than ``MAX_DURATION_S`` seconds (checked before
+    decoding). A file holding fewer samples than its header declares gives a
+    ``TruncatedAudioWarning`` and its readable part.
     """
     if isinstance(path_or_array, (str, os.PathLike)):
         name = os.fspath(path_or_array)
@@ -95,6 +104,7 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
         raise AudioError(f"load_audio: expected a positive target rate sr, found {sr!r}")
     y = _to_mono(data, name)
     _check_signal(y, rate, name, min_duration_s)
+    y = y.astype(np.float32, copy=False)       # after the checks: huge float64 would become inf
     if rate != sr:
         import librosa
         y = librosa.resample(y, orig_sr=rate, target_sr=sr, res_type="soxr_hq")
@@ -102,43 +112,135 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
 
 
 def _read_file(path: str) -> tuple[np.ndarray, int]:
-    """Decode ``path`` to ``(mono samples (N,), rate)``: soundfile first, then ffmpeg."""
-    if not os.path.exists(path):
-        raise AudioError(f"{path}: audio file not found")
+    """Decode ``path`` to ``(mono samples (N,), rate)``: soundfile first, then ffmpeg.
+
+    The header (soundfile's, else ffmpeg's) is checked before decoding (``_check_rate``,
+    ``_check_declared_duration``); the samples read are compared with the length it declares
+    (``_warn_if_truncated``).
+    """
     if os.path.isdir(path):
         raise AudioError(f"{path}: expected an audio file, found a directory")
+    if not os.path.exists(path):
+        raise AudioError(f"{path}: audio file not found")
     if os.path.getsize(path) == 0:
         raise AudioError(f"{path}: audio file is empty (0 bytes)")
     import soundfile as sf
     try:
-        data, rate = sf.read(path, dtype="float32", always_2d=True)       # (N, C)
-        return data.mean(axis=1, dtype=np.float64).astype(np.float32), int(rate)
+        info = sf.info(path)
     except Exception as sf_error:  # libsndfile's error types vary by version; ffmpeg gets a go
-        try:
-            return _decode_with_ffmpeg(path)
-        except AudioError as ff_error:
-            raise AudioError(f"{path}: could not decode the audio (corrupt or unsupported format); "
-                             f"soundfile said: {sf_error}; ffmpeg said: {ff_error}") from None
+        return _read_with_ffmpeg(path, sf_error)
+    _check_rate(path, info.samplerate)
+    declared_s = max(info.frames, _wav_declared_frames(path) or 0) / info.samplerate
+    _check_declared_duration(path, declared_s)
+    try:
+        data, rate = sf.read(path, dtype="float32", always_2d=True)       # (N, C)
+    except Exception as sf_error:  # e.g. "flac decoder lost sync" in a cut-off file
+        return _read_with_ffmpeg(path, sf_error, declared_s)
+    _warn_if_truncated(path, len(data), rate, declared_s)
+    return data.mean(axis=1, dtype=np.float64).astype(np.float32), int(rate)
 
 
-def _decode_with_ffmpeg(path: str) -> tuple[np.ndarray, int]:
-    """Decode with imageio-ffmpeg's bundled ffmpeg to mono float32 at the file's own rate.
+def _read_with_ffmpeg(path: str, sf_error: Exception,
+                      declared_s: float | None = None) -> tuple[np.ndarray, int]:
+    """The ffmpeg fallback of ``_read_file``: probe, check the header, decode, compare lengths."""
+    def undecodable(ff_error):
+        return AudioError(f"{path}: could not decode the audio (corrupt or unsupported format); "
+                          f"soundfile said: {sf_error}; ffmpeg said: {ff_error}")
+    try:
+        rate, probed_s = _ffmpeg_probe(path)
+    except AudioError as ff_error:
+        raise undecodable(ff_error) from None
+    _check_rate(path, rate)
+    declared_s = max(declared_s or 0.0, probed_s or 0.0)
+    _check_declared_duration(path, declared_s)
+    try:
+        y, rate = _decode_with_ffmpeg(path, (rate, probed_s))
+    except AudioError as ff_error:
+        raise undecodable(ff_error) from None
+    _warn_if_truncated(path, y.size, rate, declared_s)
+    return y, rate
 
-    Returns ``(samples (N,), rate)``; raises ``AudioError`` when ffmpeg is missing or fails.
+
+def _check_rate(path: str, rate) -> None:
+    """Refuse, before decoding, a header's sample rate outside MIN_FILE_SR..MAX_FILE_SR."""
+    if not MIN_FILE_SR <= rate <= MAX_FILE_SR:
+        raise AudioError(f"{path}: expected a sample rate between {MIN_FILE_SR} and "
+                         f"{MAX_FILE_SR} Hz in the file's header, found {rate} Hz")
+
+
+def _check_declared_duration(path: str, declared_s: float) -> None:
+    """Refuse, before decoding, a header declaring more than MAX_DURATION_S seconds."""
+    if declared_s > MAX_DURATION_S:
+        raise AudioError(f"{path}: expected at most {MAX_DURATION_S:g} s of audio, found a "
+                         f"header declaring {declared_s:.1f} s")
+
+
+def _wav_declared_frames(path: str) -> int | None:
+    """Frames a RIFF/WAVE header declares (its ``data`` chunk size / block align), else None.
+
+    libsndfile reports the frames actually present, so a cut-off wav needs its own header read.
+    None for other formats and for streamed wavs (data size 0 or 0xFFFFFFFF).
     """
+    import struct
+    with open(path, "rb") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+            return None
+        block_align = None
+        for _ in range(64):                         # chunks before the data chunk
+            chunk = f.read(8)
+            if len(chunk) < 8:
+                return None
+            chunk_id, size = chunk[:4], struct.unpack("<I", chunk[4:])[0]
+            if chunk_id == b"fmt ":
+                body = f.read(size + size % 2)
+                block_align = struct.unpack("<H", body[12:14])[0] if len(body) >= 14 else None
+            elif chunk_id == b"data":
+                if not block_align or size in (0, 0xFFFFFFFF):
+                    return None
+                return size // block_align
+            else:
+                f.seek(size + size % 2, os.SEEK_CUR)
+    return None
+
+
+def _warn_if_truncated(path: str, n_read: int, rate: float, declared_s: float | None) -> None:
+    """``TruncatedAudioWarning`` when more than 1 % (and 0.1 s) of the declared audio is missing."""
+    read_s = n_read / rate
+    if declared_s and declared_s - read_s > max(0.1, 0.01 * declared_s):
+        warnings.warn(f"{path}: truncated audio: the header declares {declared_s:.3f} s, only "
+                      f"{read_s:.3f} s could be read; using the readable {read_s:.3f} s",
+                      TruncatedAudioWarning, stacklevel=4)
+
+
+def _ffmpeg_probe(path: str) -> tuple[int, float | None]:
+    """``(rate, duration_s or None)`` of the first audio stream, from ``ffmpeg -i``."""
     exe = _ffmpeg_exe()
     if exe is None:
         raise AudioError("no ffmpeg available (install imageio-ffmpeg)")
     # ffmpeg prints the stream info on stderr (and exits 1 without an output): read the rate.
-    probe = subprocess.run([exe, "-hide_banner", "-i", path], capture_output=True, text=True)
+    probe = subprocess.run([exe, "-hide_banner", "-i", path], capture_output=True, text=True,
+                           errors="replace")
     rates = re.findall(r"Audio:.*?(\d+) Hz", probe.stderr)
     if not rates:
         lines = probe.stderr.strip().splitlines()
         raise AudioError(lines[-1] if lines else "no audio stream found")
-    rate = int(rates[0])
+    hms = re.search(r"Duration: (\d+):(\d\d):(\d\d(?:\.\d+)?)", probe.stderr)
+    seconds = int(hms[1]) * 3600 + int(hms[2]) * 60 + float(hms[3]) if hms else None
+    return int(rates[0]), seconds
+
+
+def _decode_with_ffmpeg(path: str, probe: tuple | None = None) -> tuple[np.ndarray, int]:
+    """Decode with imageio-ffmpeg's bundled ffmpeg to mono float32 at the file's own rate.
+
+    Returns ``(samples (N,), rate)``, at most ``MAX_DURATION_S`` seconds; raises ``AudioError``
+    when ffmpeg is missing or fails. ``probe``: ``_ffmpeg_probe``'s answer, if already known.
+    """
+    rate, _ = probe or _ffmpeg_probe(path)
     # -ac 1 downmixes stereo as the mean of the channels, as _to_mono does.
-    out = subprocess.run([exe, "-v", "error", "-i", path, "-vn", "-f", "f32le", "-acodec",
-                          "pcm_f32le", "-ac", "1", "-ar", str(rate), "-"], capture_output=True)
+    out = subprocess.run([_ffmpeg_exe(), "-v", "error", "-i", path, "-vn", "-t",
+                          str(MAX_DURATION_S), "-f", "f32le", "-acodec", "pcm_f32le", "-ac", "1",
+                          "-ar", str(rate), "-"], capture_output=True)
     if out.returncode != 0:
         raise AudioError(out.stderr.decode(errors="replace").strip()[-300:] or "ffmpeg failed")
     return np.frombuffer(out.stdout, dtype="<f4").copy(), rate
@@ -153,18 +255,20 @@ def _ffmpeg_exe() -> str | None:
 
 
 def _to_mono(data: np.ndarray, name: str) -> np.ndarray:
-    """``(N,)``, ``(N, C)`` or ``(C, N)`` -> mono float32 ``(N,)`` (mean of channels)."""
+    """``(N,)``, ``(N, C)`` or ``(C, N)`` -> mono ``(N,)`` (mean of channels): float64 for
+    float64 or integer input (cast to float32 once checked), else float32."""
     if data.size == 0:
         raise AudioError(f"{name}: audio holds no samples")
     if data.dtype.kind in "iu":  # integer PCM -> [-1, 1]
         data = data.astype(np.float64) / float(np.iinfo(data.dtype).max)
+    keep = np.float64 if data.dtype == np.float64 else np.float32
     if data.ndim == 1:
-        return data.astype(np.float32)
+        return data.astype(keep, copy=False)
     if data.ndim != 2:
         raise AudioError(f"{name}: expected samples of shape (N,), (N, C) or (C, N), "
                          f"found shape {data.shape}")
     channel_axis = 1 if data.shape[1] <= data.shape[0] else 0
-    return data.mean(axis=channel_axis, dtype=np.float64).astype(np.float32)
+    return data.mean(axis=channel_axis, dtype=np.float64).astype(keep, copy=False)
 
 
 def _check_signal(y: np.ndarray, rate: float, name: str, min_duration_s: float) -> None:
@@ -180,6 +284,9 @@ def _check_signal(y: np.ndarray, rate: float, name: str, min_duration_s: float) 
     if peak < SILENCE_PEAK:
         raise AudioError(f"{name}: audio is silent: peak amplitude {peak:.2e} is below "
                          f"{SILENCE_PEAK:.0e} (-80 dBFS)")
+    if peak > MAX_PEAK:
+        raise AudioError(f"{name}: expected samples in [-1, 1] (float PCM), found peak "
+                         f"amplitude {peak:.3g}, above {MAX_PEAK:.0e}: not audio")
 
 
 # --------------------------------------------------------------------------------------------

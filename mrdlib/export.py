@@ -164,20 +164,34 @@ def write_edge_pickle(path, motion: Motion, *, fps: float = EDGE_FPS) -> str:
 
 
 def read_edge_pickle(path, *, fps: float = EDGE_FPS) -> Motion:
-    """Read an EDGE-format pickle back into our y-up ``Motion`` at ``fps`` (EDGE's is 30)."""
+    """Read an EDGE-format pickle back into our y-up ``Motion`` at ``fps`` (EDGE's is 30).
+
+    Raises DataError naming the file unless it holds real-valued ``smpl_poses`` (T, 72) and
+    ``smpl_trans`` (T, 3), finite.
+    """
     from .data import safe_pickle
+    from .errors import check_finite, describe_keys, real_array
 
     path = os.fspath(path)
     d = safe_pickle.load(path)
+    if not isinstance(d, dict):
+        raise DataError(f"{path}: expected a dict of arrays (an EDGE pickle), "
+                        f"found {type(d).__name__}")
     for key in ("smpl_poses", "smpl_trans"):
-        if not isinstance(d, dict) or key not in d:
-            found = sorted(d) if isinstance(d, dict) else type(d).__name__
-            raise DataError(f"{path}: expected key {key!r} in an EDGE pickle, found {found}")
-    poses = np.asarray(d["smpl_poses"], np.float64)
+        if key not in d:
+            raise DataError(f"{path}: expected key {key!r} in an EDGE pickle, "
+                            f"found keys {describe_keys(d)}")
+    poses = real_array(f"{path}: smpl_poses", d["smpl_poses"])
+    trans = real_array(f"{path}: smpl_trans", d["smpl_trans"])
     if poses.ndim != 2 or poses.shape[1] != 3 * N_JOINTS:
         raise DataError(f"{path}: smpl_poses: expected (T, {3 * N_JOINTS}), found {poses.shape}")
+    if trans.shape != (len(poses), 3):
+        raise DataError(f"{path}: smpl_trans: expected shape ({len(poses)}, 3), "
+                        f"found {trans.shape}")
+    check_finite(f"{path}: smpl_poses", poses)
+    check_finite(f"{path}: smpl_trans", trans)
     poses = poses.reshape(-1, N_JOINTS, 3)
     back = Y_UP_TO_Z_UP.T                                   # z-up -> y-up (the inverse rotation)
     poses[:, 0] = rot.matrix_to_axis_angle(back @ rot.axis_angle_to_matrix(poses[:, 0]))
-    root = np.asarray(d["smpl_trans"], np.float64) @ back.T
+    root = trans @ back.T
     return Motion(poses, root, fps, meta={"source": path, "format": "edge"})

@@ -1,7 +1,9 @@
-"""Atomic file writing: write to a temporary file in the target folder, then rename."""
+"""Atomic file writing (write to a temporary file in the target folder, then rename) and content
+fingerprints (SHA-256 of files and arrays)."""
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 
@@ -58,3 +60,22 @@ def load_safetensors(path) -> dict:
     except Exception as e:  # safetensors raises its own error types on a corrupt header
         raise ModelError(f"{path}: could not read the saved weights, expected a safetensors file, "
                          f"found unreadable data ({type(e).__name__}: {e})") from None
+
+
+def sha256_file(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def fingerprint_arrays(*arrays) -> str:
+    """A short, order-sensitive fingerprint of numpy arrays (shape, dtype and bytes)."""
+    import numpy as np
+    h = hashlib.sha256()
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(str((a.shape, a.dtype.str)).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]

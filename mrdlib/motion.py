@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rotations as rot
-from .errors import DataError, check_finite
+from .errors import DataError, check_finite, check_positive, describe
 from .skeleton import FOOT_JOINTS, MIRROR, forward_kinematics
 
 N_JOINTS = 24
@@ -36,6 +36,8 @@ class Motion:
     """A dance: local joint rotations (T, 24, 3) axis-angle radians, root (T, 3) metres y-up, fps.
 
     Optional ``meta`` (free-form dict: source file, style, ...) travels with crops.
+    Checked (DataError): real arrays of those shapes, finite values, fps a positive finite number,
+    meta a dict. T = 0 is allowed (an empty dance): every method returns an empty result.
     """
 
     rotations: np.ndarray
@@ -44,8 +46,8 @@ class Motion:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.rotations = np.asarray(self.rotations, dtype=np.float64)
-        self.root = np.asarray(self.root, dtype=np.float64)
+        self.rotations = _float_array("Motion.rotations", self.rotations)
+        self.root = _float_array("Motion.root", self.root)
         if self.rotations.ndim == 2 and self.rotations.shape[1] == 3 * N_JOINTS:
             self.rotations = self.rotations.reshape(-1, N_JOINTS, 3)
         if self.rotations.ndim != 3 or self.rotations.shape[1:] != (N_JOINTS, 3):
@@ -53,8 +55,9 @@ class Motion:
                             f"found shape {self.rotations.shape}")
         if self.root.shape != (len(self.rotations), 3):
             raise DataError(f"Motion.root: expected ({len(self.rotations)}, 3), found {self.root.shape}")
-        if not (np.isfinite(self.fps) and self.fps > 0):
-            raise DataError(f"Motion.fps: expected a positive frame rate, found {self.fps!r}")
+        check_positive("Motion.fps", self.fps, "a positive, finite frame rate")
+        if not isinstance(self.meta, dict):
+            raise DataError(f"Motion.meta: expected a dict, found {describe(self.meta)}")
         check_finite("Motion.rotations", self.rotations)
         check_finite("Motion.root", self.root)
 
@@ -97,16 +100,24 @@ class Motion:
 
     @classmethod
     def from_vector(cls, vector, fps: float = MODEL_FPS, meta: dict | None = None) -> "Motion":
-        """Inverse of ``to_vector`` (contacts are dropped; they are recomputed from FK)."""
-        v = np.asarray(vector, dtype=np.float64)
+        """Inverse of ``to_vector`` (contacts are dropped; they are recomputed from FK).
+        The whole vector must be finite; T = 0 gives an empty Motion."""
+        v = _float_array("motion vector", vector)
         if v.ndim != 2 or v.shape[1] != MOTION_DIM:
             raise DataError(f"motion vector: expected (T, {MOTION_DIM}), found shape {v.shape}")
+        check_finite("motion vector", v)
+        if meta is not None and not isinstance(meta, dict):
+            raise DataError(f"Motion.from_vector meta: expected a dict or None, "
+                            f"found {describe(meta)}")
         mats = rot.rotation_6d_to_matrix(v[:, ROT_SLICE].reshape(-1, N_JOINTS, 6))
         return cls(rot.matrix_to_axis_angle(mats), v[:, ROOT_SLICE], fps, dict(meta or {}))
 
     # ---- edits --------------------------------------------------------------------------------
     def crop(self, start: int, stop: int | None = None) -> "Motion":
-        """Frames [start, stop)."""
+        """Frames [start, stop), integers with 0 <= start < stop <= T (a crop is never empty)."""
+        _check_index("Motion.crop start", start)
+        if stop is not None:
+            _check_index("Motion.crop stop", stop)
         stop = len(self) if stop is None else stop
         if not (0 <= start < stop <= len(self)):
             raise DataError(f"crop: expected 0 <= start < stop <= {len(self)}, found {start}, {stop}")
@@ -114,9 +125,13 @@ class Motion:
 
     def resample(self, fps: float) -> "Motion":
         """Resample to ``fps``: slerp for rotations, linear for the root. Duration is kept:
-        output frame k sits at time k / fps for k < round(T * fps / self.fps)."""
+        output frame k sits at time k / fps for k < round(T * fps / self.fps), at least 1 frame.
+        1 frame gives max(1, round(fps / self.fps)) copies of it; 0 frames give 0 at ``fps``."""
+        check_positive("Motion.resample fps", fps, "a positive, finite frame rate")
         if fps == self.fps:
             return self.copy()
+        if len(self) == 0:
+            return Motion(self.rotations.copy(), self.root.copy(), fps, dict(self.meta))
         n_out = max(1, int(round(len(self) * fps / self.fps)))
         t = np.arange(n_out) / fps * self.fps           # in input frames
         t = np.clip(t, 0, len(self) - 1)
@@ -129,7 +144,10 @@ class Motion:
         return Motion(rot.quaternion_to_axis_angle(qi), root, fps, dict(self.meta))
 
     def on_ground(self) -> "Motion":
-        """Shift vertically so the lowest joint over the whole sequence touches y = 0."""
+        """Shift vertically so the lowest joint over the whole sequence touches y = 0.
+        0 frames: nothing to shift, an (empty) copy."""
+        if len(self) == 0:
+            return self.copy()
         lowest = self.joints()[..., 1].min()
         root = self.root.copy()
         root[:, 1] -= lowest
@@ -144,9 +162,15 @@ class Motion:
     @staticmethod
     def concatenate(motions) -> "Motion":
         """Frames of several motions of one frame rate, one after another (no alignment)."""
+        if not hasattr(motions, "__iter__"):                # a single Motion is not iterable
+            raise DataError(f"concatenate: expected a list of Motion, found {describe(motions)}")
         motions = list(motions)
         if not motions:
             raise DataError("concatenate: expected at least one Motion, found none")
+        for i, m in enumerate(motions):
+            if not isinstance(m, Motion):
+                raise DataError(f"concatenate: expected Motion objects, found {describe(m)} "
+                                f"at position {i}")
         fps = {m.fps for m in motions}
         if len(fps) != 1:
             raise DataError(f"concatenate: expected one frame rate, found {sorted(fps)}")
@@ -157,8 +181,15 @@ class Motion:
 
 def foot_contacts(joints, fps: float) -> np.ndarray:
     """(T, 24, 3) joints -> (T, 4) float 0/1 contact of FOOT_JOINTS: speed < CONTACT_SPEED.
-    The speed of frame t is ||p[t+1] - p[t]|| * fps; the last frame repeats the one before."""
-    feet = np.asarray(joints)[:, list(FOOT_JOINTS)]
+    The speed of frame t is ||p[t+1] - p[t]|| * fps; the last frame repeats the one before.
+    0 frames give (0, 4); 1 frame counts as in contact (no speed to measure)."""
+    check_positive("foot_contacts fps", fps, "a positive, finite frame rate")
+    joints = np.asarray(joints)
+    if joints.ndim != 3 or joints.shape[1] <= max(FOOT_JOINTS) or joints.shape[2] != 3:
+        raise DataError(f"foot_contacts joints: expected (T, J, 3) with J > {max(FOOT_JOINTS)}, "
+                        f"found shape {joints.shape}")
+    feet = joints[:, list(FOOT_JOINTS)]
+    check_finite("foot_contacts joints", feet)
     if len(feet) < 2:
         return np.ones((len(feet), N_CONTACTS), dtype=np.float64)
     speed = np.linalg.norm(np.diff(feet, axis=0), axis=-1) * fps
@@ -225,6 +256,23 @@ class MotionNormalizer:
         except json.JSONDecodeError as e:
             raise DataError(f"{path}: expected a JSON normaliser, found invalid JSON ({e})") from None
         return cls.from_state_dict(state)
+
+
+def _float_array(name: str, x) -> np.ndarray:
+    """``x`` as float64 (no copy for float64 arrays); DataError for non-numeric input."""
+    try:
+        a = np.asarray(x)
+        if a.dtype.kind not in "biufO":                 # strings, complex, dates
+            raise TypeError
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DataError(f"{name}: expected an array of real numbers, found {describe(x)}") from None
+
+
+def _check_index(name: str, value) -> None:
+    """Refuse a frame index that is not an integer (bools too), O(1)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise DataError(f"{name}: expected an integer frame index, found {describe(value)}")
 
 
 def _as_list(x):

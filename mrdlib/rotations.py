@@ -3,10 +3,19 @@
 Glossary (fairmotion's idea): ``A`` axis-angle (..., 3), radians, direction = axis;
 ``R`` rotation matrix (..., 3, 3), column vectors (``R @ v``); ``Q`` unit quaternion (..., 4) in
 (w, x, y, z) order; ``6D`` the first two *rows* of R flattened (..., 6) (PyTorch3D / EDGE convention).
+
+Checks at every public function (``DataError`` naming the function and argument): the trailing
+shape, and for numpy (lists are converted) real dtype, finite input, a finite norm (non-zero for
+quaternions) and, where that cannot rule it out, a finite result: an input too large to convert
+(|aa| = 1e300) or a zero quaternion is refused, not turned into NaN. Matrices are not checked for
+orthonormality. Torch tensors get the shape checks only: a finite check would synchronise the GPU
+on the training path. Empty batches (shape (0, ..., 3)) give empty results.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from .errors import DataError, describe
 
 _EPS = 1e-8
 
@@ -50,7 +59,55 @@ def _cross(a, b):
     return np.cross(a, b)
 
 
-def axis_angle_to_matrix(aa):
+def _check(fn: str, name: str, x, trailing: tuple, what: str):
+    """Validate one input: numpy (lists converted) of real dtype or torch, shape (...,) + trailing,
+    finite (numpy only). Returns ``x`` as an array; one vectorised isfinite, no copy."""
+    torch_in = _is_torch(x)
+    if not torch_in and not isinstance(x, (np.ndarray, np.generic)):
+        orig = x
+        try:
+            x = np.asarray(x)
+        except (TypeError, ValueError):
+            raise DataError(f"{fn}: {name}: expected {what}, found {describe(orig)}") from None
+        if x.dtype.kind not in "iuf":
+            raise DataError(f"{fn}: {name}: expected {what} (real numbers), "
+                            f"found {describe(orig)}")
+    elif not torch_in and x.dtype.kind not in "iuf":
+        raise DataError(f"{fn}: {name}: expected {what} (real numbers), found {describe(x)}")
+    shape = tuple(x.shape)
+    k = len(trailing)
+    if len(shape) < k or shape[len(shape) - k:] != trailing:
+        want = "(..., " + ", ".join(map(str, trailing)) + ")"
+        raise DataError(f"{fn}: {name}: expected {what} of shape {want}, found shape {shape}")
+    if not torch_in and not np.isfinite(x).all():
+        bad = int((~np.isfinite(x)).sum())
+        raise DataError(f"{fn}: {name}: expected finite values, found {bad} NaN/inf entries "
+                        f"of {x.size}")
+    return x
+
+
+def _check_norm(fn: str, name: str, x, zero_ok: bool, what: str) -> None:
+    """numpy only: refuse vectors whose norm overflows (or is 0 unless ``zero_ok``)."""
+    if _is_torch(x) or x.size == 0:
+        return
+    with np.errstate(over="ignore"):
+        n = np.linalg.norm(x, axis=-1)
+    if np.isfinite(n).all() and (zero_ok or (n > 0).all()):
+        return
+    raise DataError(f"{fn}: {name}: expected {what}, found norms from {n.min():.3g} to "
+                    f"{n.max():.3g} (largest |entry| {np.abs(x).max():.3g})")
+
+
+def _finite_result(fn: str, name: str, x, out):
+    """numpy only: refuse a non-finite result of finite input (a magnitude that overflows, or
+    slerp weights that cancel). Only where the input checks cannot rule it out."""
+    if _is_torch(out) or np.isfinite(out).all():
+        return out
+    raise DataError(f"{fn}: {name}: expected input whose result is finite, found NaN/inf in the "
+                    f"result (largest |{name}| entry {np.abs(x).max():.3g}: too large?)")
+
+
+def _axis_angle_to_matrix(aa):
     """(..., 3) axis-angle -> (..., 3, 3) matrix by Rodrigues' formula
     R = I + sin(t) K + (1 - cos(t)) K^2, with K the cross-product matrix of the unit axis."""
     xp = _lib(aa)
@@ -72,7 +129,7 @@ def axis_angle_to_matrix(aa):
     return _where(small[..., None], eye + Ksmall, R)
 
 
-def matrix_to_quaternion(R):
+def _matrix_to_quaternion(R):
     """(..., 3, 3) -> (..., 4) unit quaternion (w, x, y, z), w >= 0; numerically stable
     (picks the largest of the four candidate denominators)."""
     xp = _lib(R)
@@ -99,7 +156,7 @@ def matrix_to_quaternion(R):
     return _where(q[..., :1] < 0, -q, q)
 
 
-def quaternion_to_matrix(q):
+def _quaternion_to_matrix(q):
     """(..., 4) quaternion (w, x, y, z), any norm -> (..., 3, 3)."""
     q = q / _norm(q)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -110,7 +167,7 @@ def quaternion_to_matrix(q):
     ], -2)
 
 
-def quaternion_to_axis_angle(q):
+def _quaternion_to_axis_angle(q):
     """(..., 4) -> (..., 3), angle in [0, pi]."""
     xp = _lib(q)
     q = q / _norm(q)
@@ -124,7 +181,7 @@ def quaternion_to_axis_angle(q):
     return v * scale
 
 
-def axis_angle_to_quaternion(aa):
+def _axis_angle_to_quaternion(aa):
     """(..., 3) -> (..., 4) (w, x, y, z)."""
     xp = _lib(aa)
     angle = _norm(aa)
@@ -135,17 +192,12 @@ def axis_angle_to_quaternion(aa):
     return xp.cat([xp.cos(half), aa * k], -1) if xp is not np else np.concatenate([np.cos(half), aa * k], -1)
 
 
-def matrix_to_axis_angle(R):
-    """(..., 3, 3) -> (..., 3)."""
-    return quaternion_to_axis_angle(matrix_to_quaternion(R))
-
-
-def matrix_to_6d(R):
+def _matrix_to_6d(R):
     """(..., 3, 3) -> (..., 6): the first two rows, flattened (PyTorch3D convention)."""
     return R[..., :2, :].reshape(*R.shape[:-2], 6)
 
 
-def rotation_6d_to_matrix(d6):
+def _rotation_6d_to_matrix(d6):
     """(..., 6) -> (..., 3, 3) by Gram-Schmidt on the two rows (Zhou et al. 2019)."""
     a1, a2 = d6[..., :3], d6[..., 3:]
     b1 = a1 / (_norm(a1) + _EPS)
@@ -155,15 +207,7 @@ def rotation_6d_to_matrix(d6):
     return _stack([b1, b2, b3], -2)
 
 
-def axis_angle_to_6d(aa):
-    return matrix_to_6d(axis_angle_to_matrix(aa))
-
-
-def rotation_6d_to_axis_angle(d6):
-    return matrix_to_axis_angle(rotation_6d_to_matrix(d6))
-
-
-def quaternion_multiply(a, b):
+def _quaternion_multiply(a, b):
     """Hamilton product a * b of (..., 4) quaternions (w, x, y, z)."""
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
@@ -173,14 +217,14 @@ def quaternion_multiply(a, b):
                    aw * bz + ax * by - ay * bx + az * bw], -1)
 
 
-def quaternion_conjugate(q):
+def _quaternion_conjugate(q):
     xp = _lib(q)
     sign = xp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype) if xp is np else \
         xp.tensor([1.0, -1.0, -1.0, -1.0], dtype=q.dtype, device=q.device)
     return q * sign
 
 
-def slerp(q0, q1, t):
+def _slerp(q0, q1, t):
     """Spherical linear interpolation of unit quaternions (..., 4); ``t`` broadcastable to (...,)
     in [0, 1]. Takes the short way round (flips q1 when q0.q1 < 0)."""
     xp = _lib(q0)
@@ -200,7 +244,7 @@ def slerp(q0, q1, t):
     return q / _norm(q)
 
 
-def yaw_matrix(angle):
+def _yaw_matrix(angle):
     """(...,) yaw angles (radians, about +y) -> (..., 3, 3)."""
     xp = _lib(angle)
     c, s = xp.cos(angle), xp.sin(angle)
@@ -209,8 +253,136 @@ def yaw_matrix(angle):
                    _stack([-s, zero, c], -1)], -2)
 
 
-def heading_angle(R):
+def _heading_angle(R):
     """(..., 3, 3) root rotations -> (...,) yaw of the body's forward axis (+z) about +y."""
     xp = _lib(R)
     fwd = R[..., :, 2]                                  # image of +z
     return xp.arctan2(fwd[..., 0], fwd[..., 2]) if xp is np else xp.atan2(fwd[..., 0], fwd[..., 2])
+
+
+# ---- public, checked entry points (the implementations above take validated arrays) ----------
+_AA, _MAT, _QUAT, _SIX = "axis-angle vectors", "rotation matrices", "quaternions", "6D rotations"
+_AA_NORM = "axis-angle vectors of finite norm (below about 1e154 rad)"
+
+
+def axis_angle_to_matrix(aa):
+    """(..., 3) axis-angle -> (..., 3, 3) matrix by Rodrigues' formula
+    R = I + sin(t) K + (1 - cos(t)) K^2, with K the cross-product matrix of the unit axis."""
+    aa = _check("axis_angle_to_matrix", "aa", aa, (3,), _AA)
+    _check_norm("axis_angle_to_matrix", "aa", aa, True, _AA_NORM)
+    return _axis_angle_to_matrix(aa)
+
+
+def matrix_to_quaternion(R):
+    """(..., 3, 3) -> (..., 4) unit quaternion (w, x, y, z), w >= 0; numerically stable
+    (picks the largest of the four candidate denominators)."""
+    R = _check("matrix_to_quaternion", "R", R, (3, 3), _MAT)
+    return _finite_result("matrix_to_quaternion", "R", R, _matrix_to_quaternion(R))
+
+
+def quaternion_to_matrix(q):
+    """(..., 4) quaternion (w, x, y, z), any non-zero finite norm -> (..., 3, 3)."""
+    q = _check("quaternion_to_matrix", "q", q, (4,), _QUAT)
+    _check_norm("quaternion_to_matrix", "q", q, False, "quaternions of non-zero, finite norm")
+    return _quaternion_to_matrix(q)
+
+
+def quaternion_to_axis_angle(q):
+    """(..., 4) quaternion, any non-zero finite norm -> (..., 3), angle in [0, pi]."""
+    q = _check("quaternion_to_axis_angle", "q", q, (4,), _QUAT)
+    _check_norm("quaternion_to_axis_angle", "q", q, False, "quaternions of non-zero, finite norm")
+    return _quaternion_to_axis_angle(q)
+
+
+def axis_angle_to_quaternion(aa):
+    """(..., 3) -> (..., 4) (w, x, y, z)."""
+    aa = _check("axis_angle_to_quaternion", "aa", aa, (3,), _AA)
+    _check_norm("axis_angle_to_quaternion", "aa", aa, True, _AA_NORM)
+    return _axis_angle_to_quaternion(aa)
+
+
+def matrix_to_axis_angle(R):
+    """(..., 3, 3) -> (..., 3)."""
+    R = _check("matrix_to_axis_angle", "R", R, (3, 3), _MAT)
+    out = _quaternion_to_axis_angle(_matrix_to_quaternion(R))
+    return _finite_result("matrix_to_axis_angle", "R", R, out)
+
+
+def matrix_to_6d(R):
+    """(..., 3, 3) -> (..., 6): the first two rows, flattened (PyTorch3D convention)."""
+    return _matrix_to_6d(_check("matrix_to_6d", "R", R, (3, 3), _MAT))
+
+
+def rotation_6d_to_matrix(d6):
+    """(..., 6) -> (..., 3, 3) by Gram-Schmidt on the two rows (Zhou et al. 2019).
+    Both 3-vectors need a finite norm (an all-zero row stays zero, as before)."""
+    d6 = _check("rotation_6d_to_matrix", "d6", d6, (6,), _SIX)
+    _check_6d_norms("rotation_6d_to_matrix", d6)
+    return _rotation_6d_to_matrix(d6)
+
+
+def axis_angle_to_6d(aa):
+    """(..., 3) axis-angle -> (..., 6)."""
+    aa = _check("axis_angle_to_6d", "aa", aa, (3,), _AA)
+    _check_norm("axis_angle_to_6d", "aa", aa, True, _AA_NORM)
+    return _matrix_to_6d(_axis_angle_to_matrix(aa))
+
+
+def rotation_6d_to_axis_angle(d6):
+    """(..., 6) -> (..., 3)."""
+    d6 = _check("rotation_6d_to_axis_angle", "d6", d6, (6,), _SIX)
+    _check_6d_norms("rotation_6d_to_axis_angle", d6)
+    return _quaternion_to_axis_angle(_matrix_to_quaternion(_rotation_6d_to_matrix(d6)))
+
+
+def _check_6d_norms(fn: str, d6) -> None:
+    if not _is_torch(d6):
+        _check_norm(fn, "d6", d6.reshape(-1, 2, 3), True, "two 3-vectors of finite norm")
+
+
+def quaternion_multiply(a, b):
+    """Hamilton product a * b of (..., 4) quaternions (w, x, y, z); batch shapes broadcast."""
+    a = _check("quaternion_multiply", "a", a, (4,), _QUAT)
+    b = _check("quaternion_multiply", "b", b, (4,), _QUAT)
+    _check_broadcast("quaternion_multiply", {"a": a.shape, "b": b.shape}, a)
+    return _finite_result("quaternion_multiply", "a", a, _quaternion_multiply(a, b))
+
+
+def quaternion_conjugate(q):
+    """(..., 4) (w, x, y, z) -> (w, -x, -y, -z)."""
+    return _quaternion_conjugate(_check("quaternion_conjugate", "q", q, (4,), _QUAT))
+
+
+def slerp(q0, q1, t):
+    """Spherical linear interpolation of unit quaternions (..., 4); ``t`` broadcastable to (...,)
+    in [0, 1]. Takes the short way round (flips q1 when q0.q1 < 0)."""
+    q0 = _check("slerp", "q0", q0, (4,), _QUAT)
+    q1 = _check("slerp", "q1", q1, (4,), _QUAT)
+    _check_norm("slerp", "q0", q0, False, "unit quaternions (non-zero, finite norm)")
+    _check_norm("slerp", "q1", q1, False, "unit quaternions (non-zero, finite norm)")
+    tt = t if _is_torch(t) else _check("slerp", "t", t, (), "interpolation weights")
+    _check_broadcast("slerp", {"q0": q0.shape, "q1": q1.shape, "t": tuple(tt.shape) + (1,)}, q0)
+    return _finite_result("slerp", "q0", q0, _slerp(q0, q1, tt))
+
+
+def yaw_matrix(angle):
+    """(...,) yaw angles (radians, about +y) -> (..., 3, 3)."""
+    return _yaw_matrix(_check("yaw_matrix", "angle", angle, (), "yaw angles in radians"))
+
+
+def heading_angle(R):
+    """(..., 3, 3) root rotations -> (...,) yaw of the body's forward axis (+z) about +y."""
+    return _heading_angle(_check("heading_angle", "R", R, (3, 3), _MAT))
+
+
+def _check_broadcast(fn: str, shapes: dict, like) -> None:
+    """Refuse batch shapes that do not broadcast (O(1): shapes only)."""
+    try:
+        if _is_torch(like):
+            import torch
+            torch.broadcast_shapes(*shapes.values())
+        else:
+            np.broadcast_shapes(*shapes.values())
+    except (ValueError, RuntimeError):
+        found = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
+        raise DataError(f"{fn}: expected shapes that broadcast, found {found}") from None

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DataError
+from .errors import DataError, check_finite, describe
 
 NAMES = (
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
@@ -113,15 +113,32 @@ def forward_kinematics(rotations, root, skeleton: Skeleton = SMPL24):
     rotations: (..., T, J, 3) axis-angle or (..., T, J, 3, 3) local rotation matrices.
     root:      (..., T, 3) root (pelvis) position, metres.
     Returns    (..., T, J, 3) joint positions, metres; numpy in -> numpy out, torch in -> torch
-    out (differentiable).
+    out (differentiable). T = 0 gives an empty (..., 0, J, 3) result.
+
+    Checked (DataError naming the argument): skeleton type, shapes, one library for both
+    arguments; for numpy (lists are converted) also real dtype, finite input and finite joints.
+    Torch gets the shape checks only (no GPU synchronisation on the training path).
     """
     from . import rotations as rot
 
+    if not isinstance(skeleton, Skeleton):
+        raise DataError(f"skeleton: expected a Skeleton (e.g. SMPL24), found {describe(skeleton)}")
     is_torch = hasattr(rotations, "detach")
+    if is_torch != hasattr(root, "detach"):
+        kinds = ("torch tensor" if is_torch else "numpy array", describe(root))
+        raise DataError(f"root: expected a {kinds[0]} like rotations, found {kinds[1]}")
+    if not is_torch:
+        rotations = _real_array("rotations", rotations)
+        root = _real_array("root", root)
     J = skeleton.n_joints
     shape = tuple(rotations.shape)
     if len(shape) >= 2 and shape[-2:] == (J, 3):
-        mats = rot.axis_angle_to_matrix(rotations)
+        if not is_torch:
+            check_finite("rotations", rotations)
+        try:
+            mats = rot.axis_angle_to_matrix(rotations)
+        except DataError as e:                              # finite but too large to convert
+            raise DataError(f"rotations: {e}") from None
     elif len(shape) >= 3 and shape[-3:] == (J, 3, 3):
         mats = rotations
     else:
@@ -129,7 +146,35 @@ def forward_kinematics(rotations, root, skeleton: Skeleton = SMPL24):
             f"rotations: expected (..., T, {J}, 3) axis-angle or (..., T, {J}, 3, 3) matrices, "
             f"found shape {shape}")
     if tuple(root.shape) != tuple(mats.shape[:-3]) + (3,):
-        raise DataError(f"root: expected shape {tuple(mats.shape[:-3]) + (3,)}, found {tuple(root.shape)}")
+        raise DataError(f"root: expected shape {tuple(mats.shape[:-3]) + (3,)}, "
+                        f"found {tuple(root.shape)}")
+    if not is_torch:
+        if mats is rotations:
+            check_finite("rotations", mats)
+        check_finite("root", root)
+        out = _fk(mats, root, skeleton, False)
+        if not np.isfinite(out).all():
+            raise DataError("forward_kinematics: expected finite joints, found NaN/inf (rotation "
+                            f"entries up to {np.abs(mats).max():.3g}, root up to "
+                            f"{np.abs(root).max():.3g}: too large)")
+        return out
+    return _fk(mats, root, skeleton, True)
+
+
+def _real_array(name: str, x) -> np.ndarray:
+    """``x`` as a numpy array of real numbers (no copy for arrays), else DataError."""
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):
+        raise DataError(f"{name}: expected an array of real numbers, found {describe(x)}") from None
+    if a.dtype.kind not in "iuf" or a.ndim == 0:
+        raise DataError(f"{name}: expected an array of real numbers, found {describe(x)}")
+    return a
+
+
+def _fk(mats, root, skeleton: Skeleton, is_torch: bool):
+    """The FK recursion on validated (..., T, J, 3, 3) matrices and (..., T, 3) roots."""
+    J = skeleton.n_joints
     if is_torch:
         import torch
         offsets = torch.as_tensor(np.array(skeleton.offsets), dtype=mats.dtype, device=mats.device)

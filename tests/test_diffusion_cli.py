@@ -3,7 +3,7 @@ import argparse
 
 import pytest
 
-from mrdlib.diffusion.cli import add_train_diffusion_parser, cmd_train_diffusion
+from mrdlib.cli.train_diffusion import add_train_diffusion_parser, cmd_train_diffusion
 from mrdlib.errors import DataError
 
 

@@ -196,7 +196,8 @@ def test_draw_pruning_runs(bank):
     import matplotlib
     matplotlib.use("Agg")
     p = MotionGraph.build(bank, LOOSE).prune()
-    ax = __import__("mrdlib.graph", fromlist=["draw_pruning"]).draw_pruning(p, max_nodes=60)
+    from mrdlib.render.figures import draw_pruning
+    ax = draw_pruning(p, max_nodes=60)
     assert "kept" in ax.get_title()
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from mrdlib.data.synth import make_song, write_wav
 from mrdlib.errors import AudioError, DataError, ModelError
-from mrdlib.pipeline import MotionRAGDiff, course_world
+from mrdlib.course.pipeline import MotionRAGDiff, course_world
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

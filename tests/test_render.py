@@ -13,7 +13,7 @@ import pytest
 
 from mrdlib import render
 from mrdlib.errors import DataError, MrdError
-from mrdlib.render_scene import RenderConfig
+from mrdlib.render.scene import RenderConfig
 from mrdlib.skeleton import SMPL24
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -130,9 +130,9 @@ def test_views_side_by_side_and_panels_with_titles(real_motion):
 
 def test_one_renderer_is_reused_and_the_scene_not_rebuilt(real_motion):
     cfg = RenderConfig(width=W, height=H)
-    r1 = render._renderer(cfg)
+    r1 = render.frames._renderer(cfg)
     render.render_frames(real_motion.crop(0, 3), W, H)
-    assert render._renderer(cfg) is r1
+    assert render.frames._renderer(cfg) is r1
     if hasattr(r1, "scene"):
         n_nodes = len(r1.scene.nodes)
         render.render_frames(real_motion.crop(3, 6), W, H)
@@ -158,7 +158,7 @@ def test_bad_joints_are_refused():
 def test_unknown_forced_backend_is_refused(monkeypatch):
     monkeypatch.setenv("MRD_RENDER_BACKEND", "vulkan")
     with pytest.raises(MrdError, match="MRD_RENDER_BACKEND"):
-        render._choose_backend()
+        render.frames._choose_backend()
 
 
 def test_matplotlib_fallback_when_gl_is_forced_off():
@@ -251,13 +251,13 @@ def test_contact_sheet_png(real_motion, tmp_path):
 
 def test_long_renders_show_progress(monkeypatch):
     seen = []
-    real_track = render.track
+    real_track = render.frames.track
 
     def spy(it, progress=None, **kw):
         seen.append(progress)
         return real_track(it, False)
 
-    monkeypatch.setattr(render, "track", spy)
+    monkeypatch.setattr(render.frames, "track", spy)
     render.render_frames(rest_joints(3), 32, 24)
     render.render_frames(rest_joints(render.PROGRESS_MIN_FRAMES + 1), 16, 16)
     assert seen == [False, None]       # None: on unless MRD_PROGRESS=0 / CI
@@ -276,7 +276,8 @@ def test_plot_skeleton_with_names():
 def test_render_cli_gif_png_and_edge_pickle(real_paths, tmp_path, capsys):
     import argparse
 
-    from mrdlib import export, render_cli
+    from mrdlib import export
+    from mrdlib.cli import render as render_cli
     from mrdlib.data import aistpp
 
     parser = argparse.ArgumentParser()

@@ -6,7 +6,7 @@ from mrdlib import rotations as rot
 from mrdlib.data import aistpp
 from mrdlib.errors import MrdError
 from mrdlib.graph import ClipBank
-from mrdlib.smoothing import (SmoothingConfig, seam_roughness, smoothstep, stitch,
+from mrdlib.graph.smoothing import (SmoothingConfig, seam_roughness, smoothstep, stitch,
                               velocity_change)
 
 

@@ -5,7 +5,7 @@ import pytest
 from mrdlib.data import aistpp
 from mrdlib.errors import MrdError
 from mrdlib.graph import GraphConfig, MotionGraph
-from mrdlib.stage1 import (Embedder, Stage1Config, beat_embedder, build_graph, load_or_build,
+from mrdlib.graph.stage1 import (Embedder, Stage1Config, beat_embedder, build_graph, load_or_build,
                            music_windows, random_embedder, random_walk_motion, stage1,
                            window_bounds)
 
@@ -86,7 +86,7 @@ def test_tempo_change_with_beat_aligned_graph(motions):
 def test_graph_is_built_once_and_reused(motions, tmp_path, monkeypatch):
     path = tmp_path / "g"
     g1 = load_or_build(path, motions, random_embedder(WINDOW), config=LOOSE)
-    import mrdlib.stage1 as s1
+    import mrdlib.graph.stage1 as s1
     monkeypatch.setattr(s1, "build_graph", lambda *a, **k: pytest.fail("rebuilt"))
     g2 = load_or_build(path, motions, random_embedder(WINDOW), config=LOOSE)
     assert isinstance(g2, MotionGraph)
@@ -105,7 +105,7 @@ def test_beat_embedder_prefers_slowing_on_the_beat():
     emb = beat_embedder(30)
     f = np.zeros((1, 30, 35), np.float32)
     f[0, [5, 20], 34] = 1
-    from mrdlib.stage1 import MusicWindows
+    from mrdlib.graph.stage1 import MusicWindows
     m = emb.music(MusicWindows(np.array([[0, 30]]), f))
     assert m.shape == (1, 30)
     assert np.argmax(m[0]) in (5, 20)
@@ -122,10 +122,21 @@ def test_errors(graph):
 
 
 def test_candidate_motion_matches_the_path(graph):
-    from mrdlib.stage1 import candidate_motion
+    from mrdlib.graph.stage1 import candidate_motion
     f = _features(47)
     r = stage1(f, graph, random_embedder(WINDOW))
     cm = candidate_motion(r, graph)
     assert cm.shape == (47, 4, 151)
     first = graph.bank.clip_motion(int(r.clips[0])).to_vector()[:WINDOW]
     np.testing.assert_allclose(cm[:WINDOW, 0], first, atol=1e-6)
+
+
+def test_candidates_are_cut_to_k_and_repeated_when_the_graph_has_fewer(graph):
+    f = _features(47)
+    r = stage1(f, graph, random_embedder(WINDOW))
+    full = r.candidate_motion(graph)
+    np.testing.assert_array_equal(r.candidate_motion(graph, 2), full[:, :2])
+    with pytest.warns(UserWarning, match="found 4 candidate clips per window, the model takes 6"):
+        six = r.candidate_motion(graph, 6)
+    np.testing.assert_array_equal(six[:, 4:], full[:, :2])      # the ranking again, best first
+    np.testing.assert_array_equal(six[:, :4], full)

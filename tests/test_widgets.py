@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mrdlib import widgets
+from mrdlib.render import widgets
 from mrdlib.errors import DataError
 
 

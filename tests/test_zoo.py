@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from mrdlib import zoo
+from mrdlib.course import zoo
 from mrdlib.contrastive import ContrastiveConfig, ContrastiveModel, embed_motion, embed_music
 from mrdlib.errors import ModelError
 
@@ -66,20 +66,22 @@ def test_cached_model_trains_once_then_loads_and_repairs_corruption(cache):
 
 
 def test_contrastive_from_empty_cache_then_from_cache(cache, monkeypatch):
-    monkeypatch.setitem(zoo.CONTRASTIVE_WORLD, "tiny", (12, 3.0))   # a very small world
+    from mrdlib.profiles import Profile, WorldConfig
+    small = Profile.tiny().replace(world=WorldConfig(12, 3.0))       # a very small world
     cfg = ContrastiveConfig.tiny().replace(train={"epochs": 1})
-    first = zoo.contrastive("tiny", config=cfg, progress=False)
+    first = zoo.contrastive(small, config=cfg, progress=False)
     entries = list((cache / "models").iterdir())
     assert len(entries) == 1 and {p.name for p in entries[0].iterdir()} == {"model.safetensors", "config.json"}
     assert first.meta["history"]["epoch"] == [1] and first.meta["profile"] == "tiny"
     t0 = time.perf_counter()
-    second = zoo.contrastive("tiny", config=cfg, progress=False)
+    second = zoo.contrastive(small, config=cfg, progress=False)
     assert time.perf_counter() - t0 < 10
-    data = zoo.contrastive_data("tiny", cfg)
+    data = zoo.contrastive_data(small, cfg)
     assert np.array_equal(embed_motion(first, data.test), embed_motion(second, data.test))
     assert np.array_equal(embed_music(first, data.test), embed_music(second, data.test))
     assert isinstance(second, ContrastiveModel) and not second.training
-    other = zoo.contrastive("tiny", config=cfg.replace(train={"epochs": 1, "seed": 5}), progress=False)
+    other = zoo.contrastive(small, config=cfg.replace(train={"epochs": 1, "seed": 5}),
+                            progress=False)
     assert len(list((cache / "models").iterdir())) == 2                 # new config, new entry
     assert not np.array_equal(embed_motion(other, data.test), embed_motion(first, data.test))
     assert len(data.test) == len(set(zip(data.test.music_id, data.test.start)))

@@ -13,7 +13,7 @@ def main() -> int:
     import numpy as np
     from PIL import Image
     from mrdlib import render
-    from mrdlib.pipeline import MotionRAGDiff, course_world
+    from mrdlib.course.pipeline import MotionRAGDiff, course_world
     pipe = MotionRAGDiff.fit()
     song = course_world().split("test").items[0]
     gen = pipe.generate(song.audio, song.sr, stage=2, seed=0)

@@ -23,11 +23,11 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..audio import SPECTROGRAM_SR as SPEC_SR  # Wav2CLIP's sample rate
 from ..errors import DataError
 from .motion_encoder import ConvBackbone1D, EmbeddingHead
 
 N_MUSIC_FEATURES = 35          # EDGE's baseline features (mrdlib.audio.N_MUSIC_FEATURES)
-SPEC_SR = 16000                # Wav2CLIP's sample rate
 SPEC_N_FFT = 512
 SPEC_HOP = 353
 MUSIC_KINDS = ("features", "spectrogram")

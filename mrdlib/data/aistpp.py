@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError, check_finite
+from ..errors import DataError, check_finite, describe_keys, real_array
 from ..io_utils import atomic_write_bytes
 from ..motion import N_JOINTS, Motion
 from . import safe_pickle
@@ -30,12 +30,17 @@ SPLITS = ("train", "val", "test")
 
 def _field(d: dict, key: str, path: str):
     if key not in d:
-        raise DataError(f"{path}: expected key {key!r} in the AIST++ motion dict, found keys {sorted(d)}")
+        raise DataError(f"{path}: expected key {key!r} in the AIST++ motion dict, found keys "
+                        f"{describe_keys(d)}")
     return d[key]
 
 
 def load_motion(path) -> Motion:
-    """Read an AIST++ motion pickle -> ``Motion`` at 60 fps, metres, y-up (safe unpickling)."""
+    """Read an AIST++ motion pickle -> ``Motion`` at 60 fps, metres, y-up (safe unpickling).
+
+    Raises DataError naming the file for anything but a dict of real-valued ``smpl_poses``
+    (T, 72), ``smpl_trans`` (T, 3) and optional ``smpl_scaling`` (one positive number).
+    """
     path = os.fspath(path)
     if not path.endswith(".pkl"):
         raise DataError(f"{path}: expected an AIST++ motion pickle (.pkl), found "
@@ -43,21 +48,27 @@ def load_motion(path) -> Motion:
     d = safe_pickle.load(path)
     if not isinstance(d, dict):
         raise DataError(f"{path}: expected a dict of arrays, found {type(d).__name__}")
-    poses = np.asarray(_field(d, "smpl_poses", path), dtype=np.float64)
-    trans = np.asarray(_field(d, "smpl_trans", path), dtype=np.float64)
-    scaling = np.asarray(d.get("smpl_scaling", [1.0]), dtype=np.float64).reshape(-1)
+    poses = real_array(f"{path}: smpl_poses", _field(d, "smpl_poses", path))
+    trans = real_array(f"{path}: smpl_trans", _field(d, "smpl_trans", path))
+    scaling = real_array(f"{path}: smpl_scaling", d.get("smpl_scaling", [1.0])).reshape(-1)
     if poses.ndim != 2 or poses.shape[1] != 3 * N_JOINTS:
-        raise DataError(f"{path}: smpl_poses: expected shape (T, {3 * N_JOINTS}), found {poses.shape}")
+        raise DataError(f"{path}: smpl_poses: expected shape (T, {3 * N_JOINTS}), "
+                        f"found {poses.shape}")
     if len(poses) == 0:
         raise DataError(f"{path}: smpl_poses: expected at least one frame, found an empty sequence")
     if trans.shape != (len(poses), 3):
-        raise DataError(f"{path}: smpl_trans: expected shape ({len(poses)}, 3), found {trans.shape}")
+        raise DataError(f"{path}: smpl_trans: expected shape ({len(poses)}, 3), "
+                        f"found {trans.shape}")
     if scaling.size != 1 or not np.isfinite(scaling[0]) or scaling[0] <= 0:
-        raise DataError(f"{path}: smpl_scaling: expected one positive number, found {scaling.tolist()}")
+        raise DataError(f"{path}: smpl_scaling: expected one positive number, "
+                        f"found {scaling[:4].tolist()}{' ...' if scaling.size > 4 else ''}")
     check_finite(f"{path}: smpl_poses", poses)
     check_finite(f"{path}: smpl_trans", trans)
+    with np.errstate(over="ignore"):
+        root = trans / scaling[0]
+    check_finite(f"{path}: smpl_trans / smpl_scaling (the root in metres)", root)
     name = os.path.splitext(os.path.basename(path))[0]
-    return Motion(poses.reshape(-1, N_JOINTS, 3), trans / scaling[0], FPS,
+    return Motion(poses.reshape(-1, N_JOINTS, 3), root, FPS,
                   meta={"source": path, "name": name, "format": "aistpp"})
 
 

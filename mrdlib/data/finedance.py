@@ -23,6 +23,46 @@ N_BODY = 22
 TEST_TRACKS = ("063", "132", "143", "036", "098", "198", "130", "012", "211", "193", "179", "065",
                "137", "161", "092", "120", "037", "109", "204", "144")
 _IDENTITY_6D = np.array([1.0, 0, 0, 0, 1.0, 0])
+MAX_NPY_HEADER = 10_000   #: bytes of a .npy header (numpy's own default limit)
+
+
+def _read_npy(path: str) -> np.ndarray:
+    """The real-valued ``(T, 315)`` array of a .npy; its header is checked before the data is read
+    (dtype, shape, and a size the file can hold), and pickled (object) arrays are refused."""
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as f:
+            version = fmt.read_magic(f)
+            read_header = {(1, 0): fmt.read_array_header_1_0,
+                           (2, 0): fmt.read_array_header_2_0}.get(version)
+            if read_header is None:
+                raise ValueError(f"unsupported .npy format version {version}")
+            # numpy reads a header of the declared length before checking it: check it first
+            length_field = f.read(2 if version == (1, 0) else 4)
+            header_length = int.from_bytes(length_field, "little")
+            if header_length > MAX_NPY_HEADER:
+                raise ValueError(f"a header of {header_length} bytes, expected at most "
+                                 f"{MAX_NPY_HEADER}")
+            f.seek(-len(length_field), os.SEEK_CUR)
+            shape, _fortran, dtype = read_header(f)
+            data_bytes = os.fstat(f.fileno()).st_size - f.tell()
+    except Exception as e:  # not an npy (e.g. an npz or a pickle), or a garbled header
+        raise DataError(f"{path}: expected a numeric .npy array, found unreadable data "
+                        f"({type(e).__name__}: {str(e)[:200]})") from None
+    if dtype.kind not in "iuf":
+        extra = " (its imaginary part would be lost)" if dtype.kind == "c" else ""
+        raise DataError(f"{path}: expected a (T, {VECTOR_DIM}) array of real numbers, found "
+                        f"dtype {dtype}{extra}")
+    if len(shape) != 2 or shape[1] != VECTOR_DIM:
+        raise DataError(f"{path}: expected shape (T, {VECTOR_DIM}), found {shape}")
+    if shape[0] * VECTOR_DIM * dtype.itemsize > data_bytes:
+        raise DataError(f"{path}: expected {shape[0] * VECTOR_DIM * dtype.itemsize} bytes of data "
+                        f"for shape {shape} {dtype}, found {data_bytes} (a truncated file)")
+    try:
+        return np.load(path, allow_pickle=False)
+    except Exception as e:
+        raise DataError(f"{path}: expected a numeric .npy array, found unreadable data "
+                        f"({type(e).__name__}: {str(e)[:200]})") from None
 
 
 def load_motion(path) -> Motion:
@@ -31,14 +71,11 @@ def load_motion(path) -> Motion:
     if not path.endswith(".npy"):
         raise DataError(f"{path}: expected a FineDance motion (.npy), found "
                         f"{os.path.splitext(path)[1] or 'no extension'}")
+    if os.path.isdir(path):
+        raise DataError(f"{path}: expected a FineDance motion file, found a directory")
     if not os.path.isfile(path):
         raise DataError(f"{path}: file not found")
-    try:
-        a = np.load(path, allow_pickle=False)
-    except Exception as e:
-        raise DataError(f"{path}: expected a numeric .npy array, found unreadable data ({e})") from None
-    if a.ndim != 2 or a.shape[1] != VECTOR_DIM:
-        raise DataError(f"{path}: expected shape (T, {VECTOR_DIM}), found {a.shape}")
+    a = _read_npy(path)
     if len(a) == 0:
         raise DataError(f"{path}: expected at least one frame, found an empty sequence")
     check_finite(path, a)

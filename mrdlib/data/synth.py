@@ -366,7 +366,7 @@ def _remove_stale(root, written) -> None:
 
 
 def sha256_of(path) -> str:
-    from ..manifest import sha256_file
+    from ..io_utils import sha256_file
     return sha256_file(path)
 
 

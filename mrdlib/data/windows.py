@@ -19,8 +19,8 @@ from ..errors import DataError
 from ..motion import MODEL_FPS, MOTION_DIM
 
 N_BEAT_FEATURES = 3
-BEAT_COLUMN = 34        # the one-hot beat column of mrdlib.audio.music_features
-SPEC_SR = 16000         # audio rate of the spectrogram music encoder (Wav2CLIP)
+from ..audio import BEAT_COLUMN, SPECTROGRAM_SR as SPEC_SR
+from ..windows import audio_slices, starts_inside
 
 
 @dataclass(frozen=True)
@@ -99,13 +99,8 @@ class WindowSet:
                    tuple(str(n) for n in d["names"]), float(d["fps"]), d.get("audio"))
 
 
-def window_starts(n_frames: int, window: int, stride: int) -> np.ndarray:
-    """First frames of the windows [s, s + window) that fit in ``n_frames``: 0, stride, ..."""
-    if window < 1 or stride < 1:
-        raise DataError(f"windows: expected window and stride of at least one frame, found {window}, {stride}")
-    if n_frames < window:
-        return np.zeros(0, dtype=np.int64)
-    return np.arange(0, n_frames - window + 1, stride, dtype=np.int64)
+#: Training windows fit inside each take (``mrdlib.windows.starts_inside``).
+window_starts = starts_inside
 
 
 def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float = MODEL_FPS, *,
@@ -159,10 +154,7 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
             out["music_id"].append(mid)
             out["start"].append(st)
             if with_audio:
-                a0 = int(round(st / fps * SPEC_SR))
-                n_samples = int(round(window / fps * SPEC_SR))
-                seg = wav16[a0:a0 + n_samples]
-                out["audio"].append(np.pad(seg, (0, n_samples - len(seg))))
+                out["audio"].append(audio_slices(wav16, [st], window, SPEC_SR, fps)[0])
     if not out["motion"]:
         raise DataError(f"paired_windows: no window of {window_s} s fits in any of the {len(items)} items")
     ws = WindowSet(np.stack(out["motion"]).astype(np.float32), np.stack(out["music"]).astype(np.float32),

@@ -18,20 +18,33 @@ from .train import TrainingData
 
 
 def contrastive_music_embedder(contrastive_model):
-    """(N, W, 35) music windows -> (N, E) contrastive embeddings, for any W: windows are centre-
-    cropped or edge-padded to the contrastive model's own window length first."""
+    """``embed(music (N, W, 35), audio (N, S) at 16 kHz or None) -> (N, E)`` contrastive music
+    embeddings, for any W: windows are centre-cropped or edge-padded to the contrastive model's
+    own window length first. The paper's spectrogram encoder reads the audio (S samples per
+    window of W frames), the light one the features."""
+    from ..audio import SPECTROGRAM_SR
     from ..contrastive import embed_music
     Wc = contrastive_model.config.window_frames()
+    reads_audio = contrastive_model.music_input == "spectrogram"
 
-    def embed(music):
-        music = np.asarray(music, np.float32)
-        W = music.shape[1]
-        if W > Wc:
-            a = (W - Wc) // 2
-            music = music[:, a:a + Wc]
-        elif W < Wc:
-            music = np.concatenate([music, np.repeat(music[:, -1:], Wc - W, axis=1)], axis=1)
-        return embed_music(contrastive_model, music)
+    def fit_length(x, n):                        # (N, L, ...) -> (N, n, ...), centred
+        L = x.shape[1]
+        if L > n:
+            a = (L - n) // 2
+            return x[:, a:a + n]
+        if L < n:
+            return np.concatenate([x, np.repeat(x[:, -1:], n - L, axis=1)], axis=1)
+        return x
+
+    def embed(music, audio=None):
+        if reads_audio:
+            if audio is None:
+                raise DataError("music embedding: the contrastive model's spectrogram encoder "
+                                "needs the windows' 16 kHz audio, found features only")
+            n = int(round(Wc / 30 * SPECTROGRAM_SR))
+            return embed_music(contrastive_model, fit_length(np.asarray(audio, np.float32), n))
+        return embed_music(contrastive_model, fit_length(np.asarray(music, np.float32), Wc))
+    embed.reads_audio = reads_audio
     return embed
 
 
@@ -52,7 +65,7 @@ def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNorma
     motion = np.asarray(windows.motion, np.float32)
     normalizer = normalizer or MotionNormalizer().fit(motion)
     music = np.asarray(windows.music, np.float32)
-    emb = contrastive_music_embedder(contrastive_model)(music)
+    emb = contrastive_music_embedder(contrastive_model)(music, windows.audio)
     cands = None
     if retrieval:
         from ..contrastive import embed_motion, retrieve
@@ -68,20 +81,3 @@ def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNorma
                         torch.as_tensor(np.asarray(windows.beats, np.float32)), cands,
                         torch.as_tensor(emb), np.asarray(windows.seq))
     return data, normalizer, flat.mean(0), flat.std(0) + 1e-6
-
-
-def stage1_candidates(result, graph, k: int | None = None) -> np.ndarray:
-    """(T, K, 151) unnormalised candidate motion per frame from a ``Stage1Result``: each window's
-    top-k graph clips (``candidate_clips``), fitted to the window's length like stage 1 does."""
-    from ..stage1 import retime
-    from ..motion import Motion
-    clips = np.asarray(result.candidate_clips)
-    k = clips.shape[1] if k is None else min(k, clips.shape[1])
-    T = len(result.motion_mg)
-    out = np.zeros((T, k, 151), np.float32)
-    cut = graph.bank.segmentation == "fixed"
-    for w, (s, e) in enumerate(np.asarray(result.windows)):
-        for j in range(k):
-            r, root = retime(graph.bank.clip_motion(int(clips[w, j])), int(e - s), cut)
-            out[s:e, j] = Motion(r, root, 30).to_vector()
-    return out

@@ -13,25 +13,15 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..windows import slices_of, starts_covering
+
 from .. import rotations as rot
 from ..motion import CONTACT_SLICE, N_JOINTS, ROT_SLICE
 
 
-def window_starts(n_frames: int, window: int, hop: int) -> np.ndarray:
-    """Start frames of windows of ``window`` frames every ``hop`` frames covering ``n_frames``
-    (the last window may run past the end; callers pad the inputs and crop the result)."""
-    if window < 2 or not (1 <= hop <= window):
-        raise ValueError(f"window_starts: expected window >= 2 and 1 <= hop <= window, found {window}, {hop}")
-    n = 1 if n_frames <= window else 1 + int(np.ceil((n_frames - window) / hop))
-    return np.arange(n) * hop
-
-
-def windows_of(x: np.ndarray, starts, window: int) -> np.ndarray:
-    """(T, ...) -> (n, W, ...) slices at ``starts``, padding past the end by repeating the last frame."""
-    need = int(starts[-1]) + window
-    if need > len(x):
-        x = np.concatenate([x, np.repeat(x[-1:], need - len(x), axis=0)])
-    return np.stack([x[s:s + window] for s in starts])
+#: Long-form windows cover the song; the last may run past its end (``mrdlib.windows``).
+window_starts = starts_covering
+windows_of = slices_of
 
 
 def overlap_constraint(x: torch.Tensor, hop: int) -> torch.Tensor:

@@ -8,6 +8,8 @@ samplers in ``sample.py`` only see a function of (x_t, t).
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +17,7 @@ import torch
 from torch import nn
 
 from ..errors import ModelError
+from ..io_utils import atomic_write_text, load_safetensors, save_safetensors
 from ..motion import MotionNormalizer
 from .denoiser import Denoiser, DenoiserConfig
 from .fusion import CONDITIONS, FusionConfig, PairwiseFusion
@@ -168,7 +171,6 @@ class DiffusionModel(nn.Module):
 
     def save(self, folder, meta: dict | None = None) -> None:
         """Write ``folder/model.safetensors`` + ``folder/config.json`` (see ``train.save_model``)."""
-        from .train import save_model
         save_model(folder, self, {"meta": meta or {}})
 
     def forward(self, x_t, t, cond: Conditioning | None = None, *, conds: dict | None = None,
@@ -196,3 +198,42 @@ def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer, 
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         return DiffusionModel(cfg, normalizer, **kwargs)
+
+
+# ---- the model folder: weights (safetensors) + config JSON ----------------------------------
+MODEL_FILE = "model.safetensors"        # EMA weights (what sampling uses)
+CONFIG_FILE = "config.json"
+
+
+def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
+    return json.dumps({"diffusion": model.cfg.to_dict(), "normalizer": model.normalizer.state_dict(),
+                       **(extra or {})}, indent=1)
+
+
+def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:
+    """Weights (safetensors) + config JSON (the DiffusionConfig, the normaliser, ``extra``)."""
+    os.makedirs(out_dir, exist_ok=True)
+    save_safetensors(os.path.join(out_dir, MODEL_FILE), model.state_dict())
+    atomic_write_text(os.path.join(out_dir, CONFIG_FILE), _config_json(model, extra))
+
+
+def load_model(out_dir, *, candidate_encoder=None, music_embedder=None) -> DiffusionModel:
+    """Rebuild a DiffusionModel from ``save_model``'s folder (raises ModelError when missing or
+    mismatched)."""
+    cfg_path, w_path = os.path.join(out_dir, CONFIG_FILE), os.path.join(out_dir, MODEL_FILE)
+    for p in (cfg_path, w_path):
+        if not os.path.exists(p):
+            raise ModelError(f"{p}: diffusion checkpoint file not found")
+    try:
+        meta = json.loads(open(cfg_path).read())
+        cfg = DiffusionConfig.from_dict(meta["diffusion"])
+        norm = MotionNormalizer.from_state_dict(meta["normalizer"])
+    except (json.JSONDecodeError, KeyError) as e:
+        raise ModelError(f"{cfg_path}: expected a diffusion config JSON, found an error ({e})") from None
+    model = DiffusionModel(cfg, norm)
+    state = load_safetensors(w_path)
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise ModelError(f"{w_path}: weights do not match the config (missing {missing[:3]}, "
+                         f"unexpected {unexpected[:3]})")
+    return model.eval().attach(candidate_encoder, music_embedder)

@@ -23,14 +23,16 @@ import numpy as np
 import torch
 
 from ..errors import DataError
-from ..motion import MODEL_FPS, MOTION_DIM, Motion
+from ..motion import MODEL_FPS, MOTION_DIM, ROOT_SLICE, ROT_SLICE, Motion
+from ..audio import SPECTROGRAM_SR
+from ..windows import audio_slices
 from .fusion import CONDITIONS
 from .longform import guidance_ramp, overlap_constraint, stitch, window_starts, windows_of
 from .sample import Conditioning, ddim_timesteps, guided_x0, sample_loop
 
 #: Width of the moving average that defines the root's slow drift (seconds).
 DRIFT_SECONDS = 4.0
-_ROOT_XZ = [4, 6]          # root x and z in the 151-D vector (ROOT_SLICE = 4:7; y is height)
+_ROOT_XZ = [ROOT_SLICE.start, ROOT_SLICE.start + 2]   # root x and z in the 151-D vector (y: height)
 
 
 def root_drift(vectors: np.ndarray, fps: float = MODEL_FPS) -> np.ndarray:
@@ -114,7 +116,8 @@ def _check_inputs(motion_mg, music, candidates):
 def beats_from_music(music: np.ndarray) -> np.ndarray:
     """(T, 3) beat features from the one-hot beat column of EDGE's features (the last one)."""
     from ..audio import beat_features
-    beat_times = np.flatnonzero(music[:, -1] > 0.5) / MODEL_FPS
+    from ..audio import BEAT_COLUMN
+    beat_times = np.flatnonzero(music[:, BEAT_COLUMN] > 0.5) / MODEL_FPS
     return beat_features(beat_times, len(music), fps=MODEL_FPS)
 
 
@@ -123,11 +126,14 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
            beats: np.ndarray | None = None, steps: int | None = None, eta: float | None = None,
            guidance: float | None = None, guidance_start: float = 0.0, strength: float = 1.0,
            seed: int = 0, chunk_windows: int = 16, use_retrieval: bool = True,
-           constrain: bool = True, smooth_frames: float = 0.0, progress=None) -> Motion:
+           constrain: bool = True, smooth_frames: float = 0.0, audio: np.ndarray | None = None,
+           progress=None) -> Motion:
     """Stage 2 for music of any length: ``motion_mg`` (T frames, 30 fps) -> ``motion_diff``.
 
     music: (T, 35) features at 30 fps; candidates: (T, K, 151) unnormalised top-k retrieved
-    motion per frame (stage 1, best first; the first K the model takes are used), or None; beats: (T, 3) or derived from music's beat column.
+    motion per frame (stage 1, best first; the first K the model takes are used), or None;
+    beats: (T, 3) or derived from music's beat column; audio: (N,) mono at 16 kHz aligned with
+    the features (needed only when the music embedding comes from a spectrogram encoder).
     strength < 1 starts from the noised ``motion_mg`` (SDEdit). ``use_retrieval=False`` drops the
     candidates and the SDEdit start (the diffusion-only baseline's inference).
     smooth_frames > 0 low-passes the result over time (Gaussian, sigma in frames): a small model
@@ -157,7 +163,10 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     starts = window_starts(T, W, H)
     n = len(starts)
     mus_w, beat_w = windows_of(music, starts, W), windows_of(beats, starts, W)
-    emb_w = None if model.music_embedder is None else np.asarray(model.music_embedder(mus_w), np.float32)
+    emb_w = None
+    if model.music_embedder is not None:
+        aud_w = None if audio is None else audio_slices(audio, starts, W, SPECTROGRAM_SR)
+        emb_w = np.asarray(model.music_embedder(mus_w, aud_w), np.float32)
     cand_w = None if candidates is None else windows_of(candidates, starts, W).transpose(0, 2, 1, 3)
     start_w = None
     drift = None
@@ -204,7 +213,8 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     vec = stitch(raw, starts, T)
     if smooth_frames > 0:     # a small model leaves frame-to-frame residual noise: low-pass it
         from scipy.ndimage import gaussian_filter1d
-        vec[:, 4:] = gaussian_filter1d(vec[:, 4:], smooth_frames, axis=0, mode="nearest")
+        body = slice(ROOT_SLICE.start, ROT_SLICE.stop)              # root and rotations, not contacts
+        vec[:, body] = gaussian_filter1d(vec[:, body], smooth_frames, axis=0, mode="nearest")
     if drift is not None:
         vec[:, _ROOT_XZ] += drift.astype(vec.dtype)                   # back on stage 1's path
     meta = dict(motion_mg.meta) if motion_mg is not None else {}

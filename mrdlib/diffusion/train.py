@@ -18,16 +18,14 @@ import torch
 
 from ..errors import ModelError
 from ..io_utils import atomic_write_text, load_safetensors, save_safetensors
-from ..motion import MotionNormalizer
 from ..progress import track
 from .fusion import CONDITIONS
 from .losses import diffusion_loss
-from .model import DiffusionConfig, DiffusionModel
+from .model import (CONFIG_FILE, MODEL_FILE, DiffusionConfig, DiffusionModel,  # noqa: F401
+                    _config_json, load_model, save_model)
 from .optim import Adan
 
-MODEL_FILE = "model.safetensors"        # EMA weights (what sampling uses)
 STATE_FILE = "train_state.safetensors"  # online weights + optimiser state (for resume)
-CONFIG_FILE = "config.json"
 
 
 @dataclass(frozen=True)
@@ -43,6 +41,8 @@ class TrainConfig:
     ema_power: float = 2 / 3
     seed: int = 0
     checkpoint_every: int = 0        # 0: only at the end
+    threads: int = 2                 # torch CPU threads while training: fixed, so the reductions
+                                     # (hence the weights) are the same on every machine
 
     @classmethod
     def tiny(cls, **changes) -> "TrainConfig":
@@ -51,7 +51,8 @@ class TrainConfig:
     @classmethod
     def paper(cls, **changes) -> "TrainConfig":
         return dataclasses.replace(cls(steps=200_000, batch_size=512, lr=4e-4, ema_beta=0.9999,
-                                       ema_update_after=100, checkpoint_every=5000), **changes)
+                                       ema_update_after=100, checkpoint_every=5000, threads=8),
+                                   **changes)
 
 
 @dataclass
@@ -125,6 +126,12 @@ def train(model: DiffusionModel, data: TrainingData, cfg: TrainConfig = TrainCon
     ``config.json``); resume=True continues from the state found there. accelerator: an
     ``accelerate.Accelerator`` (several devices / mixed precision); None trains on the CPU.
     """
+    from ..contrastive.train import fixed_threads
+    with fixed_threads(cfg.threads):
+        return _train(model, data, cfg, out_dir, resume, accelerator, progress)
+
+
+def _train(model, data, cfg, out_dir, resume, accelerator, progress) -> TrainResult:
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     opt = make_optimizer(model.parameters(), cfg)
@@ -165,40 +172,6 @@ def train(model: DiffusionModel, data: TrainingData, cfg: TrainConfig = TrainCon
 
 
 # ---- checkpoints ---------------------------------------------------------------------------
-def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
-    return json.dumps({"diffusion": model.cfg.to_dict(), "normalizer": model.normalizer.state_dict(),
-                       **(extra or {})}, indent=1)
-
-
-def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:
-    """Weights (safetensors) + config JSON (the DiffusionConfig, the normaliser, ``extra``)."""
-    os.makedirs(out_dir, exist_ok=True)
-    save_safetensors(os.path.join(out_dir, MODEL_FILE), model.state_dict())
-    atomic_write_text(os.path.join(out_dir, CONFIG_FILE), _config_json(model, extra))
-
-
-def load_model(out_dir, *, candidate_encoder=None, music_embedder=None) -> DiffusionModel:
-    """Rebuild a DiffusionModel from ``save_model``'s folder (raises ModelError when missing or
-    mismatched)."""
-    cfg_path, w_path = os.path.join(out_dir, CONFIG_FILE), os.path.join(out_dir, MODEL_FILE)
-    for p in (cfg_path, w_path):
-        if not os.path.exists(p):
-            raise ModelError(f"{p}: diffusion checkpoint file not found")
-    try:
-        meta = json.loads(open(cfg_path).read())
-        cfg = DiffusionConfig.from_dict(meta["diffusion"])
-        norm = MotionNormalizer.from_state_dict(meta["normalizer"])
-    except (json.JSONDecodeError, KeyError) as e:
-        raise ModelError(f"{cfg_path}: expected a diffusion config JSON, found an error ({e})") from None
-    model = DiffusionModel(cfg, norm)
-    state = load_safetensors(w_path)
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise ModelError(f"{w_path}: weights do not match the config (missing {missing[:3]}, "
-                         f"unexpected {unexpected[:3]})")
-    return model.eval().attach(candidate_encoder, music_embedder)
-
-
 def save_checkpoint(out_dir, model, ema, opt, gen, cfg: TrainConfig, history) -> None:
     """EMA model (for sampling) + everything resume needs."""
     save_model(out_dir, ema.ema_model, {"train": dataclasses.asdict(cfg), "step": len(history)})

@@ -3,7 +3,7 @@ the largest strongly connected component, and search (Viterbi, beam search, top-
 
     bank.py          ClipBank: clips of a motion database as arrays, their embeddings
     edges.py         GraphConfig, Algorithm 1 (vectorised and literal), Edges
-    prune.py         largest SCC, GraphStats, the Figure 4 drawing
+    prune.py         largest SCC, GraphStats (Figure 4 is drawn by mrdlib.render.figures)
     motion_graph.py  MotionGraph: build, prune, save/load
     search.py        emissions, transitions, viterbi, beam_search, top_k_candidates, random_walk
 
@@ -15,11 +15,11 @@ Typical use::
 from .bank import ClipBank, heading_normalised_features
 from .edges import Edges, GraphConfig, algorithm1_pair, build_edges, pair_loop_edges
 from .motion_graph import MotionGraph
-from .prune import GraphStats, draw_pruning, largest_scc
+from .prune import GraphStats, largest_scc
 from .search import (SearchResult, beam_search, emission_matrix, path_cost, random_walk,
                      top_k_candidates, transition_costs, viterbi)
 
 __all__ = ["ClipBank", "heading_normalised_features", "Edges", "GraphConfig", "algorithm1_pair",
-           "build_edges", "pair_loop_edges", "MotionGraph", "GraphStats", "draw_pruning",
+           "build_edges", "pair_loop_edges", "MotionGraph", "GraphStats",
            "largest_scc", "SearchResult", "beam_search", "emission_matrix", "path_cost",
            "random_walk", "top_k_candidates", "transition_costs", "viterbi"]

@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import DataError
+from ..windows import beat_bounds, bounds_inside
 from ..motion import MODEL_FPS, Motion
 from .. import rotations as rot
 
@@ -58,26 +59,13 @@ def heading_normalised_features(motion: Motion) -> tuple[np.ndarray, np.ndarray]
 
 
 def fixed_windows(n_frames: int, clip_len: int, stride: int | None = None) -> np.ndarray:
-    """(M, 2) [start, stop) windows of ``clip_len`` frames every ``stride`` (default: clip_len)
-    inside a take of ``n_frames``; a tail shorter than ``clip_len`` is dropped."""
-    stride = clip_len if stride is None else stride
-    starts = np.arange(0, n_frames - clip_len + 1, stride)
-    return np.stack([starts, starts + clip_len], axis=1).astype(np.int64).reshape(-1, 2)
+    """(M, 2) clips of ``clip_len`` frames every ``stride`` (default clip_len) inside a take of
+    ``n_frames``; a shorter tail is dropped (``mrdlib.windows.bounds_inside``)."""
+    return bounds_inside(n_frames, clip_len, stride)
 
 
-def beat_windows(beat_frames, n_frames: int, beats_per_clip: int,
-                 min_len: int = 8) -> np.ndarray:
-    """(M, 2) windows from one beat to the beat ``beats_per_clip`` later (variable length).
-
-    ``beat_frames`` are integer frame indices of the take's beats (musical or kinematic);
-    windows shorter than ``min_len`` frames are dropped."""
-    b = np.unique(np.asarray(beat_frames, dtype=np.int64))
-    b = b[(b >= 0) & (b <= n_frames)]
-    edges = b[::beats_per_clip]
-    if len(edges) < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    w = np.stack([edges[:-1], edges[1:]], axis=1)
-    return w[(w[:, 1] - w[:, 0]) >= min_len]
+#: Clips from one beat to the ``beats_per_clip``-th beat after it (``mrdlib.windows``).
+beat_windows = beat_bounds
 
 
 @dataclass

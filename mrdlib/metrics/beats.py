@@ -19,7 +19,9 @@ Variants (report which one a table uses; they give different numbers):
   30 fps (1/6 s and 0.1 s).
 
 Decided edge cases: no motion beats (a motionless or too short sequence) or no music beats inside
-the motion give 0.0 with a ``MetricWarning`` instead of a division by zero.
+the motion give 0.0 with a ``MetricWarning`` instead of a division by zero. 0 frames are refused
+(``DataError``); 1 or 2 frames have no speed minimum, so they take that 0.0. ``fps`` must be a
+positive finite number and music beats finite numbers (checked once per call, O(1) + one isfinite).
 """
 from __future__ import annotations
 
@@ -30,7 +32,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import argrelextrema
 
-from ..errors import DataError
+from ..errors import DataError, check_positive, describe
 from .protocols import MetricWarning, as_joints
 
 
@@ -77,6 +79,8 @@ def get_variant(variant) -> BeatVariant:
 def joint_speed(joints, fps: float, smoothing_s: float = 5 / 60) -> np.ndarray:
     """Mean joint displacement per frame, Gaussian-smoothed (sigma ``smoothing_s * fps`` frames,
     mode reflect; 0 = unsmoothed). (T, J, 3) -> (T-1,) metres per frame, speed[t] = P[t+1] - P[t]."""
+    check_positive("joint_speed fps", fps, _FPS)
+    _check_seconds("joint_speed smoothing_s", smoothing_s)
     P = as_joints(joints, "joints")
     speed = np.linalg.norm(P[1:] - P[:-1], axis=-1).mean(axis=1)
     if len(speed) == 0 or smoothing_s <= 0:
@@ -86,6 +90,7 @@ def joint_speed(joints, fps: float, smoothing_s: float = 5 / 60) -> np.ndarray:
 
 def motion_beats(joints, fps: float, variant: str = "bailando") -> np.ndarray:
     """Kinematic beats: times (s) of strict local minima of the joint speed, (B_d,)."""
+    check_positive("motion_beats fps", fps, _FPS)
     v = get_variant(variant)
     speed = joint_speed(joints, fps, v.smoothing_s)
     if v.speed_at_end:                        # FACT: envelope[t] = |P[t] - P[t-1]|, envelope[0] = 0
@@ -115,6 +120,10 @@ def music_beats(audio, sr: int) -> np.ndarray:
 
 def alignment(from_beats: np.ndarray, to_beats: np.ndarray, sigma_s: float) -> float:
     """mean_{b in from} exp(-min_{d in to} (d - b)^2 / (2 sigma^2)); both non-empty, seconds."""
+    check_positive("alignment sigma_s", sigma_s, "a positive, finite width in seconds")
+    if len(from_beats) == 0 or len(to_beats) == 0:
+        raise DataError(f"alignment: expected non-empty beat arrays, found {len(from_beats)} and "
+                        f"{len(to_beats)} beats")
     sq = ((to_beats[None, :] - from_beats[:, None]) ** 2).min(axis=1)
     return float(np.exp(-sq / (2 * sigma_s ** 2)).mean())
 
@@ -123,11 +132,16 @@ def beat_align_score(joints, music_beats_s, fps: float, variant: str = "bailando
     """BAS of one sequence.
 
     joints: (T, J, 3) metres at ``fps``. music_beats_s: (B,) music beat times in seconds (beats at
-    or after (T-1)/fps are dropped, as in the published code). Returns a float in [0, 1].
+    or after (T-1)/fps are dropped, as in the published code). fps > 0. Returns a float in [0, 1].
     """
+    check_positive("beat_align_score fps", fps, _FPS)
     v = get_variant(variant)
     P = as_joints(joints, "joints")
-    beats = np.asarray(music_beats_s, dtype=np.float64).reshape(-1)
+    beats = np.asarray(music_beats_s)
+    if beats.dtype.kind not in "iuf":
+        raise DataError("music_beats_s: expected beat times in seconds (real numbers), "
+                        f"found {describe(music_beats_s)}")
+    beats = np.asarray(beats, dtype=np.float64).reshape(-1)
     if not np.isfinite(beats).all():
         raise DataError("music_beats_s: expected finite beat times in seconds, found NaN/inf")
     beats = beats[(beats >= 0) & (beats < (len(P) - 1) / fps)]
@@ -146,10 +160,33 @@ def beat_align_score(joints, music_beats_s, fps: float, variant: str = "bailando
 
 
 def mean_beat_align_score(sequences, music_beats_list, fps: float, variant: str = "bailando") -> float:
-    """Mean BAS over sequences; ``music_beats_list[i]`` are the beats of ``sequences[i]``."""
+    """Mean BAS over sequences; ``music_beats_list[i]`` are the beats of ``sequences[i]``.
+    A DataError of one sequence names its index (``sequence i: ...``)."""
+    check_positive("mean_beat_align_score fps", fps, _FPS)
+    get_variant(variant)
+    if hasattr(sequences, "shape") and len(sequences.shape) == 3:
+        raise DataError(f"sequences: expected a list of (T, J, 3) sequences, found one array of "
+                        f"shape {tuple(sequences.shape)} (wrap it in a list)")
     sequences, music_beats_list = list(sequences), list(music_beats_list)
-    if len(sequences) != len(music_beats_list) or not sequences:
+    if not sequences:
+        raise DataError("sequences: expected at least one sequence, found none")
+    if len(sequences) != len(music_beats_list):
         raise DataError(f"music_beats: expected one beat array per sequence ({len(sequences)}), "
                         f"found {len(music_beats_list)}")
-    return float(np.mean([beat_align_score(s, b, fps, variant)
-                          for s, b in zip(sequences, music_beats_list)]))
+    scores = []
+    for i, (s, b) in enumerate(zip(sequences, music_beats_list)):
+        try:
+            scores.append(beat_align_score(s, b, fps, variant))
+        except DataError as e:
+            raise DataError(f"sequence {i}: {e}") from None
+    return float(np.mean(scores))
+
+
+_FPS = "a positive, finite frame rate"
+
+
+def _check_seconds(name: str, value) -> None:
+    """A duration in seconds >= 0 (0 = off), O(1)."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and value == 0:
+        return
+    check_positive(name, value, "a non-negative, finite number of seconds")

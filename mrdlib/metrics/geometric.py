@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..skeleton import HIP_WIDTH, HUMERUS_LENGTH, SHOULDER_WIDTH
+from ..errors import check_positive
 from .protocols import as_joints, get_protocol, zero_start
 
 #: Joint names of the geometric features, in SMPL order (Bailando's spelling).
@@ -167,7 +168,9 @@ def geometric_tests(joints, fps: float = 60, protocol: str = "bailando") -> np.n
     """The 32 tests at every frame 1 .. T-1: (T, J, 3) joints -> (T-1, 32) bool (zero start inside).
 
     Vectorised over frames and over the tests of one kind: each predicate sees (3, T-1, n) arrays.
+    T >= 2 (each test compares a frame with the one before); fps a positive finite number.
     """
+    check_positive("geometric_features fps", fps, "a positive, finite frame rate")
     proto = get_protocol(protocol)
     P = zero_start(as_joints(joints, "joints", min_frames=2), proto)
     dt = proto.geometric_step(fps)
@@ -202,8 +205,8 @@ def geometric_features(joints, fps: float = 60, protocol: str = "bailando") -> n
     """Geometric feature vector of one sequence: the fraction of frames 1 .. T-1 on which each of
     the 32 tests fires.
 
-    joints: (T, J, 3) metres, y-up, J = 24 or 22, T >= 2.
-    fps: used only by ``protocol="corrected"`` (published: dt = 1/120 s fixed).
+    joints: (T, J, 3) metres, y-up, J = 24 or 22, T >= 2 (1 frame has no motion to test).
+    fps: used only by ``protocol="corrected"`` (published: dt = 1/120 s fixed); must be > 0.
     Returns (32,) float64 in [0, 1].
     """
     return geometric_tests(joints, fps, protocol).mean(axis=0, dtype=np.float64)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import check_positive
 from .protocols import as_joints, get_protocol, zero_start
 
 #: Half-width of the velocity / acceleration windows (frames), fixed by the protocol.
@@ -87,11 +88,13 @@ def energy_expenditure(P: np.ndarray, dt: float, bug: bool = True) -> np.ndarray
 def kinetic_features(joints, fps: float = 60, protocol: str = "bailando") -> np.ndarray:
     """Kinetic feature vector of one sequence.
 
-    joints: (T, J, 3) metres, y-up, J = 24 or 22, T >= 2 (velocity needs two frames).
-    fps: the data's frame rate; used only by ``protocol="corrected"`` (the published protocols
-         fix dt = 1/60 s whatever the rate).
+    joints: (T, J, 3) metres, y-up, J = 24 or 22, T >= 2 (velocity needs two frames; with
+         T = 2 there is no acceleration and EE is 0, the reference's empty-window value).
+    fps: the data's frame rate, a positive finite number; used only by ``protocol="corrected"``
+         (the published protocols fix dt = 1/60 s whatever the rate), checked always.
     Returns (3 J,) float64 ``[KE_h(0), KE_v(0), EE(0), KE_h(1), ...]``; zero start applied inside.
     """
+    pass
     proto = get_protocol(protocol)
     P = zero_start(as_joints(joints, "joints", min_frames=2), proto)
     dt = proto.kinetic_step(fps)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from ..errors import DataError, check_positive
 from ..skeleton import PFC_FOOT_JOINTS
 from .protocols import as_joints, resample_joints
 
@@ -35,9 +36,10 @@ SKATE_WINDOW = 5
 def pfc(joints, fps: float = PFC_FPS) -> float:
     """EDGE's PFC of one sequence (the published table value is the mean over sequences).
 
-    joints: (T, J, 3) metres, y-up, at ``fps`` (resampled linearly to 30 fps first if different);
-    at least 3 frames at 30 fps. Returns a float >= 0.
+    joints: (T, J, 3) metres, y-up, at ``fps`` > 0 (resampled linearly to 30 fps first if
+    different); at least 3 frames at 30 fps (an acceleration needs three). Returns a float >= 0.
     """
+    check_positive("pfc fps", fps, "a positive, finite frame rate")
     P = as_joints(joints, "joints")
     P = resample_joints(P, fps, PFC_FPS)
     as_joints(P, "joints at 30 fps", min_frames=3)
@@ -59,11 +61,13 @@ def pfc(joints, fps: float = PFC_FPS) -> float:
 def foot_skating_ratio(joints, fps: float = 30, floor: float | None = None) -> float:
     """LODGE's foot skating ratio of one sequence, in [0, 1].
 
-    joints: (T, J, 3) metres, y-up, T >= 2. floor: the floor height in metres; ``None`` takes the
-    lowest joint of the whole sequence (the data need not be on y = 0).
+    joints: (T, J, 3) metres, y-up, T >= 2, at ``fps`` > 0. floor: the floor height in metres, a
+    finite number; ``None`` takes the lowest joint of the whole sequence (the data need not be on
+    y = 0).
     """
+    check_positive("foot_skating_ratio fps", fps, "a positive, finite frame rate")
     P = as_joints(joints, "joints", min_frames=2)
-    floor = P[..., UP_AXIS].min() if floor is None else float(floor)
+    floor = P[..., UP_AXIS].min() if floor is None else _finite_number("floor", floor)
     toes = P[:, list(SKATE_TOES)]                                        # (T, 2, 3)
     speed = np.linalg.norm(np.diff(toes[..., list(HORIZONTAL_AXES)], axis=0), axis=-1) * fps
     speed_avg = uniform_filter1d(speed, size=SKATE_WINDOW, axis=0, mode="constant", origin=0)
@@ -71,3 +75,14 @@ def foot_skating_ratio(joints, fps: float = 30, floor: float | None = None) -> f
     contact = low[:-1] & low[1:]                                         # (T-1, 2)
     skating = contact & (speed > SKATE_SPEED) & (speed_avg > SKATE_SPEED)
     return float(skating.any(axis=1).mean())
+
+
+def _finite_number(name: str, value) -> float:
+    """``float(value)`` for a finite real number, else DataError naming ``name`` (O(1))."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        out = None
+    if isinstance(value, (str, bytes, bool)) or out is None or not np.isfinite(out):
+        raise DataError(f"{name}: expected a finite number of metres (or None), found {value!r}")
+    return out

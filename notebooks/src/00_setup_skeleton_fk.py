@@ -38,7 +38,8 @@ import numpy as np
 from IPython.display import Image, display
 
 import mrdlib
-from mrdlib import render, rotations, widgets
+from mrdlib import render, rotations
+from mrdlib.render import widgets
 from mrdlib.data import aistpp
 from mrdlib.motion import CONTACT_SLICE, MOTION_DIM, ROOT_SLICE, ROT_SLICE, Motion
 from mrdlib.skeleton import FOOT_JOINTS, SMPL24, forward_kinematics

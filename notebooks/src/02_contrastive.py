@@ -41,7 +41,7 @@ import matplotlib.pyplot as plt
 import torch
 
 import mrdlib
-from mrdlib import zoo
+from mrdlib.course import zoo
 from mrdlib.audio import load_audio
 from mrdlib.contrastive import (ContrastiveConfig, ContrastiveModel, MusicEncoder,
                                 MusicEncoderConfig, embed_motion, embed_music, info_nce,

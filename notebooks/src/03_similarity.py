@@ -35,7 +35,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import mrdlib
-from mrdlib import zoo
+from mrdlib.course import zoo
 from mrdlib.contrastive import (diagonal_score, raw_motion_features, raw_music_features,
                                 retrieval_metrics, similarity_matrix)
 

@@ -38,7 +38,8 @@ import numpy as np
 
 import mrdlib
 from mrdlib.data import aistpp
-from mrdlib.graph import ClipBank, Edges, GraphConfig, MotionGraph, draw_pruning, largest_scc, random_walk
+from mrdlib.graph import ClipBank, Edges, GraphConfig, MotionGraph, largest_scc, random_walk
+from mrdlib.render.figures import draw_pruning
 from mrdlib.graph.prune import scc_labels
 
 mrdlib.setup_notebook()

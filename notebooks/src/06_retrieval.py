@@ -40,14 +40,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import mrdlib
-from mrdlib import audio, render, zoo
+from mrdlib import audio, render
+from mrdlib.course import zoo
 from mrdlib.data import aistpp, synth
 from mrdlib.graph import (beam_search, emission_matrix, top_k_candidates, transition_costs,
                           viterbi)
 from mrdlib.graph.search import edge_index
 from mrdlib.metrics import beat_align_score
-from mrdlib.smoothing import SmoothingConfig, seam_roughness, velocity_change
-from mrdlib.stage1 import (BEAT_COLUMN, Embedder, Stage1Config, assemble, build_graph,
+from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness, velocity_change
+from mrdlib.graph.stage1 import (BEAT_COLUMN, Embedder, Stage1Config, assemble, build_graph,
                            music_windows, random_walk_motion, stage1)
 
 mrdlib.setup_notebook()

@@ -39,20 +39,20 @@ import numpy as np
 import torch
 
 import mrdlib
-from mrdlib import audio, zoo
+from mrdlib import audio
+from mrdlib.course import zoo
 from mrdlib.data import synth
 from mrdlib.diffusion import (CONDITIONS, condition_attention_matrix, diffusion_loss, generate,
                               loss_contact, loss_pos, loss_simple, loss_vel, refine, sample_loop)
-from mrdlib.diffusion.data import stage1_candidates
 from mrdlib.diffusion.longform import seam_frames, window_starts
 from mrdlib.diffusion.losses import joints_from_vector
 from mrdlib.diffusion.refine import beats_from_music, condition_pair
 from mrdlib.diffusion.sample import ddim_timesteps, guided_x0
-from mrdlib.diffusion.zoo import diffusion
+from mrdlib.course.zoo import diffusion
 from mrdlib.motion import Motion
-from mrdlib.render_mpl import plot_skeleton
-from mrdlib.smoothing import SmoothingConfig, seam_roughness, velocity_change
-from mrdlib.stage1 import Embedder, build_graph, stage1
+from mrdlib.render.mpl import plot_skeleton
+from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness, velocity_change
+from mrdlib.graph.stage1 import Embedder, build_graph, stage1
 
 profile = mrdlib.setup_notebook()
 
@@ -161,7 +161,7 @@ emb = Embedder.from_contrastive(cm)
 train_items = synth.make_dataset(8, 12.0, seed=0).split("train")
 graph = build_graph(list(train_items), emb)
 s1 = stage1(feats, graph, emb)
-cands = stage1_candidates(s1, graph)
+cands = s1.candidate_motion(graph)
 W = cfg.window
 starts = window_starts(len(feats), W, W)[:-1]
 win = lambda a: torch.as_tensor(np.stack([a[s:s + W] for s in starts]))  # noqa: E731

@@ -163,7 +163,7 @@ print("Div of the corners of a unit square:", round(metrics.diversity([[0, 0], [
 # that stage 1 and stage 2 can join the table below.
 
 # %%
-from mrdlib.pipeline import course_world
+from mrdlib.course.pipeline import course_world
 
 world = course_world()
 FPS = world.items[0].motion.fps
@@ -323,9 +323,9 @@ print(len(pool), "dances in the pool;", len(gt), "test dances of", len({s.latent
 # %%
 def method_rows(test_songs):
     """Generated rows of the methods, {name: list of (T, 24, 3) joints}, one per test song."""
-    from mrdlib import zoo
+    from mrdlib.course import zoo
     from mrdlib.diffusion.refine import refine
-    from mrdlib.pipeline import MotionRAGDiff
+    from mrdlib.course.pipeline import MotionRAGDiff
 
     pipe = MotionRAGDiff.fit()                      # the course models (zoo cache)
     only = zoo.diffusion(retrieval=False)           # the diffusion-only baseline

@@ -50,10 +50,10 @@ from mrdlib import audio, export, render
 from mrdlib.data import aistpp, synth
 from mrdlib.diffusion.longform import window_starts
 from mrdlib.errors import ModelError
-from mrdlib.evaluation_set import evaluate_pipeline
+from mrdlib.course.evaluation import evaluate_pipeline
 from mrdlib.metrics import beat_align_score, joint_speed, music_beats, pfc
 from mrdlib.motion import Motion
-from mrdlib.pipeline import MotionRAGDiff, course_world
+from mrdlib.course.pipeline import MotionRAGDiff, course_world
 
 mrdlib.setup_notebook()
 DATA = os.environ.get("MRD_DATA", os.path.join("..", "data_stubs"))

@@ -16,13 +16,15 @@ import argparse
 import os
 
 from ..errors import DataError
-from .beats import BAS_VARIANTS, music_beats
-from .evaluate import evaluate
-from .protocols import PROTOCOLS
+from .args import check_out_folder, positive_int, write_error
 
 EVAL_SPLITS = ("test", "val")
 GENERATED_FRAMES = 1200          # Bailando: the first 1,200 frames at 60 fps
 MUSIC_SR = 22050
+#: The names of ``metrics.PROTOCOLS`` and ``metrics.BAS_VARIANTS``, spelled out so that the parser
+#: (``mrd --help``) does not import the metrics (scipy); a test keeps them equal.
+PROTOCOL_NAMES = ("bailando", "corrected", "lodge")
+BAS_VARIANT_NAMES = ("bailando", "fact", "lodge")
 
 
 def add_evaluate_parser(subparsers) -> argparse.ArgumentParser:
@@ -32,9 +34,9 @@ def add_evaluate_parser(subparsers) -> argparse.ArgumentParser:
                    help="AIST++-format folder with motions/, splits/, wav/ (default: the stubs)")
     p.add_argument("--generated", action="append", default=[], metavar="NAME=DIR",
                    help="a method row: a folder of AIST++-format pickles (repeatable)")
-    p.add_argument("--protocol", default="bailando", choices=sorted(PROTOCOLS))
-    p.add_argument("--bas-variant", default="bailando", choices=sorted(BAS_VARIANTS))
-    p.add_argument("--max-frames", type=int, default=GENERATED_FRAMES,
+    p.add_argument("--protocol", default="bailando", choices=PROTOCOL_NAMES)
+    p.add_argument("--bas-variant", default="bailando", choices=BAS_VARIANT_NAMES)
+    p.add_argument("--max-frames", type=positive_int, default=GENERATED_FRAMES,
                    help="frames of each generated dance used for FID/Div (default 1200)")
     p.add_argument("--out", default=None, help="folder to write table.md and table.json")
     p.set_defaults(func=cmd_evaluate)
@@ -43,7 +45,7 @@ def add_evaluate_parser(subparsers) -> argparse.ArgumentParser:
 
 def _data_root(data: str | None) -> str:
     if data is None:
-        from ..cli import default_data_dir
+        from . import default_data_dir
         data = default_data_dir()
     nested = os.path.join(data, "aistpp")
     return data if os.path.isdir(os.path.join(data, "motions")) else nested
@@ -76,6 +78,7 @@ def _generated_row(spec: str, names: list[str]):
 
 def _beats(ds, names):
     from ..audio import load_audio
+    from ..metrics.beats import music_beats
     paths = [ds.music_path(n) for n in names]
     if not all(os.path.isfile(p) for p in paths):
         return None
@@ -89,6 +92,9 @@ def _beats(ds, names):
 def cmd_evaluate(args) -> int:
     from ..data.aistpp import FPS, AISTDataset
     from ..io_utils import atomic_write_text
+    from ..metrics.evaluate import evaluate
+    if args.out:
+        check_out_folder(args.out)           # before the metrics, which take a while
     ds = AISTDataset(_data_root(args.data))
     names = _eval_names(ds)
     generated = [_generated_row(spec, names) for spec in args.generated]   # fail early
@@ -102,7 +108,11 @@ def cmd_evaluate(args) -> int:
                              + ("" if beats is not None else "; no music found, no BAS"))
     print(table.to_markdown())
     if args.out:
-        atomic_write_text(os.path.join(args.out, "table.md"), table.to_markdown() + "\n")
-        atomic_write_text(os.path.join(args.out, "table.json"), table.to_json() + "\n")
+        for name, text in (("table.md", table.to_markdown()), ("table.json", table.to_json())):
+            path = os.path.join(args.out, name)
+            try:
+                atomic_write_text(path, text + "\n")
+            except OSError as e:
+                raise write_error(e, path) from None
         print(f"wrote {os.path.join(args.out, 'table.md')} and table.json")
     return 0

@@ -13,6 +13,7 @@ import dataclasses
 import os
 
 from ..errors import DataError
+from .args import check_out_folder, positive_int
 
 
 def add_train_diffusion_parser(train_subparsers) -> argparse.ArgumentParser:
@@ -21,7 +22,8 @@ def add_train_diffusion_parser(train_subparsers) -> argparse.ArgumentParser:
     p.add_argument("--data", default=None, help="AIST++ folder (default: the synthetic world)")
     p.add_argument("--contrastive", default=None, help="saved contrastive model folder (with --data)")
     p.add_argument("--out", default=None, help="output folder (default: <cache>/runs/diffusion-<profile>)")
-    p.add_argument("--steps", type=int, default=None, help="training steps (default: the profile's)")
+    p.add_argument("--steps", type=positive_int, default=None,
+                   help="training steps (default: the profile's)")
     p.add_argument("--no-retrieval", action="store_true", help="train the diffusion-only baseline")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     p.add_argument("--no-progress", action="store_true")
@@ -35,29 +37,33 @@ def _aist_items(root: str, split: str):
 
 
 def cmd_train_diffusion(args) -> int:
-    from .. import profiles, zoo
+    from .. import profiles
     from ..contrastive import ContrastiveModel
+    from ..course import zoo
     from ..data.windows import paired_windows
-    from .data import contrastive_music_embedder, training_data
-    from .model import DiffusionConfig, seeded_model
-    from .train import train
-    from .zoo import ZOO_TRAIN
+    from ..diffusion.data import contrastive_music_embedder, training_data
+    from ..diffusion.model import seeded_model
+    from ..diffusion.train import train
 
-    name = profiles.current_name(args.profile)
+    if args.out:
+        check_out_folder(args.out)           # before the training, which takes a while
+    prof = profiles.resolve(args.profile)
+    name = prof.name
     if args.data:
         if not args.contrastive:
-            raise DataError("--data needs --contrastive FOLDER (a contrastive model trained on that data)")
+            raise DataError("--data needs --contrastive FOLDER (a contrastive model trained on "
+                            "that data)")
         cm = ContrastiveModel.load(args.contrastive)
-        windows = paired_windows(_aist_items(args.data, "train"), cm.config.window_s, cm.config.stride_s)
+        windows = paired_windows(_aist_items(args.data, "train"), cm.config.window_s,
+                                 cm.config.stride_s,
+                                 with_audio=cm.config.music.kind == "spectrogram")
     else:
-        cm = zoo.contrastive(name)
-        windows = zoo.contrastive_data(name).train
-    base = profiles.config_for(DiffusionConfig, name)
-    cfg = dataclasses.replace(base, window=windows.window, retrieval=not args.no_retrieval,
-                              fusion=dataclasses.replace(base.fusion, candidate_dim=cm.config.motion.channels,
-                                                         emb_dim=cm.embed_dim,
-                                                         candidate_stride=cm.motion_encoder.downsample))
-    tcfg = ZOO_TRAIN[name] if args.steps is None else dataclasses.replace(ZOO_TRAIN[name], steps=args.steps)
+        cm = zoo.contrastive(prof)
+        windows = zoo.contrastive_data(prof).train
+    cfg = zoo.diffusion_config(prof, cm, windows.window, retrieval=not args.no_retrieval)
+    tcfg = prof.diffusion_train
+    if args.steps is not None:
+        tcfg = dataclasses.replace(tcfg, steps=args.steps)
     data, norm, mu, sd = training_data(windows, cm, cfg.fusion.n_candidates, retrieval=cfg.retrieval)
     model = seeded_model(tcfg.seed, cfg, norm, music_mean=mu, music_std=sd).attach(
         cm.motion_encoder, contrastive_music_embedder(cm))

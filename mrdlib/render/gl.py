@@ -13,8 +13,8 @@ import os
 
 import numpy as np
 
-from .render_scene import BONES, RenderConfig, floor_offset, segment_transforms
-from .skeleton import SMPL24
+from .scene import BONES, RenderConfig, floor_offset, segment_transforms
+from ..skeleton import SMPL24
 
 if not hasattr(np, "infty"):      # pyrender 0.1.45 still uses the alias that numpy 2 removed
     np.infty = np.inf
@@ -148,7 +148,7 @@ def _set_instance_poses(primitive, poses: np.ndarray) -> None:
 
 def _light_pose(direction) -> np.ndarray:
     """(4, 4) pose of a directional light shining along ``direction`` (its local -z)."""
-    from .render_scene import look_at
+    from .scene import look_at
     d = np.asarray(direction, float)
     return look_at(-d, np.zeros(3), up=(0.0, 0.0, 1.0) if abs(d[1]) > 0.99 else (0.0, 1.0, 0.0))
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import os
 
-from .errors import DataError
+from ..errors import DataError
+from .args import check_out_file, non_negative_float, positive_float, positive_int, write_error
 
 
 def load_any_motion(path):
@@ -19,13 +20,13 @@ def load_any_motion(path):
         raise DataError(f"{path}: motion file not found")
     ext = os.path.splitext(path)[1].lower()
     if ext == ".npy":
-        from .data import finedance
+        from ..data import finedance
         return finedance.load_motion(path)
     if ext == ".pkl":
-        from .data import aistpp, safe_pickle
+        from ..data import aistpp, safe_pickle
         d = safe_pickle.load(path)
         if isinstance(d, dict) and "full_pose" in d and "smpl_scaling" not in d:
-            from .export import read_edge_pickle
+            from ..export import read_edge_pickle
             return read_edge_pickle(path)
         return aistpp.load_motion(path)
     raise DataError(f"{path}: expected an AIST++/EDGE .pkl or a FineDance .npy motion, found "
@@ -35,7 +36,7 @@ def load_any_motion(path):
 def find_music(motion_path) -> str | None:
     """The wav of an AIST++ sequence in a dataset tree (``<root>/motions/x.pkl`` ->
     ``<root>/wav/<music id>.wav``), if it exists."""
-    from .data import aistpp
+    from ..data import aistpp
     name = os.path.splitext(os.path.basename(os.fspath(motion_path)))[0]
     root = os.path.dirname(os.path.dirname(os.path.abspath(motion_path)))
     try:
@@ -45,32 +46,52 @@ def find_music(motion_path) -> str | None:
     return p if os.path.isfile(p) else None
 
 
-def render_command(args) -> int:
-    from . import render
-    from .audio import load_audio
+def _in_folder_of(filename, out: str) -> bool:
+    """Whether an OSError's file is ``out``, beside it (the temporary file), one of the folders
+    above it, or unnamed (``write`` on a full disk)."""
+    if filename is None:
+        return True
+    folder = os.path.dirname(os.path.abspath(out))
+    f = os.path.abspath(os.fspath(filename))
+    return (os.path.dirname(f) == folder or folder == f
+            or folder.startswith(f.rstrip(os.sep) + os.sep))
 
+
+def render_command(args) -> int:
+    out = os.fspath(args.out)
+    ext = os.path.splitext(out)[1].lower()
+    if ext not in (".png", ".mp4", ".gif"):
+        raise DataError(f"--out {out}: expected a .mp4, .gif or .png file name, found "
+                        f"{ext or 'no extension'}")
+    check_out_file(out)                      # before the rendering, which takes a while
     motion = load_any_motion(args.motion)
+
+    from .. import render
+    from ..audio import load_audio
+
     if args.fps and motion.fps != args.fps:
         motion = motion.resample(args.fps)
     if args.seconds:
         motion = motion.crop(0, min(len(motion), max(1, int(round(args.seconds * motion.fps)))))
-    out = os.fspath(args.out)
-    ext = os.path.splitext(out)[1].lower()
     views = args.view.split(",") if args.view else ["front"]
     view = views if len(views) > 1 else views[0]
-    if ext == ".png":
-        render.contact_sheet(motion, n=args.frames, path=out, width=args.width, height=args.height,
-                             view=views[0])
-    elif ext in (".mp4", ".gif"):
-        frames = render.render_frames(motion, args.width, args.height, view=view)
-        music = args.music or (find_music(args.motion) if ext == ".mp4" else None)
-        audio, sr = None, None
-        if music and ext == ".mp4":
-            sr = 44100
-            audio = load_audio(music, sr)
-        render.write_video(frames, out, motion.fps, audio=audio, sr=sr)
-    else:
-        raise DataError(f"--out {out}: expected a .mp4, .gif or .png file name, found {ext or 'no extension'}")
+    music = args.music or (find_music(args.motion) if ext == ".mp4" else None)
+    audio, sr = None, None
+    if music and ext == ".mp4":
+        sr = 44100
+        audio = load_audio(music, sr)
+    frames = None if ext == ".png" else render.render_frames(motion, args.width, args.height,
+                                                             view=view)
+    try:
+        if ext == ".png":
+            render.contact_sheet(motion, n=args.frames, path=out, width=args.width,
+                                 height=args.height, view=views[0])
+        else:
+            render.write_video(frames, out, motion.fps, audio=audio, sr=sr)
+    except OSError as e:
+        if not _in_folder_of(e.filename, out):
+            raise                               # not the output: main() names the file
+        raise write_error(e, out) from None
     print(f"wrote {out} ({len(motion)} frames at {motion.fps:g} fps, {motion.duration:.1f} s, "
           f"backend {render.backend()})")
     return 0
@@ -82,11 +103,15 @@ def add_render_parser(subparsers) -> None:
     p.add_argument("motion", help="AIST++/EDGE .pkl or FineDance .npy motion file")
     p.add_argument("--out", required=True, help="output .mp4, .gif or .png (contact sheet)")
     p.add_argument("--music", help="audio file muxed into the MP4 (trimmed to the video)")
-    p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30; 0 keeps the file's)")
-    p.add_argument("--width", type=int, default=320)
-    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--fps", type=non_negative_float, default=30.0,
+                   help="video frame rate (default 30; 0 keeps the file's)")
+    p.add_argument("--width", type=positive_int, default=320, help="pixels (default 320)")
+    p.add_argument("--height", type=positive_int, default=240, help="pixels (default 240)")
     p.add_argument("--view", default="front",
-                   help="front, three_quarter, side, back or top; several comma-separated sit side by side")
-    p.add_argument("--seconds", type=float, default=None, help="render only the first SECONDS")
-    p.add_argument("--frames", type=int, default=8, help="frames on a contact sheet (default 8)")
+                   help="front, three_quarter, side, back or top; several comma-separated sit "
+                        "side by side")
+    p.add_argument("--seconds", type=positive_float, default=None,
+                   help="render only the first SECONDS")
+    p.add_argument("--frames", type=positive_int, default=8,
+                   help="frames on a contact sheet (default 8)")
     p.set_defaults(func=render_command)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DataError
-from .skeleton import SMPL24
+from ..errors import DataError
+from ..skeleton import SMPL24
 
 #: Bones of the mesh-free body: (parent, child) for every non-root joint of SMPL24.
 BONES = tuple((p, c) for c, p in enumerate(SMPL24.parents) if p >= 0)

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .render_scene import BONES, RenderConfig, view_angles
-from .skeleton import SMPL24
+from .scene import BONES, RenderConfig, view_angles
+from ..skeleton import SMPL24
 
 
 def to_mpl(points: np.ndarray) -> np.ndarray:
@@ -46,7 +46,7 @@ def plot_skeleton(joints_frame, ax=None, *, names: bool = False, labels: str | N
     cfg = config or RenderConfig()
     j = np.asarray(joints_frame, dtype=np.float64)
     if j.shape != (SMPL24.n_joints, 3):
-        from .errors import DataError
+        from ..errors import DataError
         raise DataError(f"joints_frame: expected ({SMPL24.n_joints}, 3), found shape {j.shape}")
     if ax is None:
         fig = plt.figure(figsize=(4.5, 4.5))
@@ -57,7 +57,7 @@ def plot_skeleton(joints_frame, ax=None, *, names: bool = False, labels: str | N
     ax.scatter(*p.T, color=[cfg.side_color(i) for i in range(len(p))], s=14, depthshade=False)
     labels = "name" if names and labels is None else labels
     if labels not in (None, "index", "name"):
-        from .errors import DataError
+        from ..errors import DataError
         raise DataError(f"labels: expected None, 'index' or 'name', found {labels!r}")
     if labels:
         for i, n in enumerate(SMPL24.names):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 
+from .args import check_out_folder, positive_int
 
 
 def add_train_contrastive_parser(subparsers) -> None:
@@ -20,30 +21,35 @@ def add_train_contrastive_parser(subparsers) -> None:
     p.add_argument("--profile", default=None, help="tiny (default, or $MRD_PROFILE) or paper")
     p.add_argument("--data", default=None, help="AIST++-format folder; default: the synthetic world")
     p.add_argument("--out", default=None, help="output folder (with --data; default runs/contrastive-PROFILE)")
-    p.add_argument("--epochs", type=int, default=None, help="override the profile's epochs")
+    p.add_argument("--epochs", type=positive_int, default=None,
+                   help="override the profile's epochs")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train_contrastive)
 
 
 def _aistpp_items(root: str, split: str):
-    from .data.aistpp import paired_items
+    from ..data.aistpp import paired_items
     return paired_items(root, split)
 
 
 def cmd_train_contrastive(args) -> int:
-    from . import profiles, zoo
-    from .contrastive import ContrastiveConfig, retrieval_metrics, similarity_matrix, train_contrastive
-    from .data.windows import paired_windows
+    from .. import profiles
+    from ..course import zoo
+    from ..contrastive import retrieval_metrics, similarity_matrix, train_contrastive
+    from ..data.windows import paired_windows
 
-    name = profiles.current_name(args.profile)
-    config = profiles.config_for(ContrastiveConfig, name)
+    if args.out:
+        check_out_folder(args.out)           # before the training, which takes a while
+    prof = profiles.resolve(args.profile)
+    name = prof.name
+    config = prof.contrastive
     if args.epochs is not None:
         config = config.replace(train={"epochs": args.epochs})
     progress = False if args.no_progress else None
     if args.data is None:
-        model = zoo.contrastive(name, config=config, progress=progress)
-        test = zoo.contrastive_data(name, config).test
+        model = zoo.contrastive(prof, config=config, progress=progress)
+        test = zoo.contrastive_data(prof, config).test
         where = "the course cache " + str(zoo.cache_dir())
     else:
         with_audio = config.music.kind == "spectrogram"

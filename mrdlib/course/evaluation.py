@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-from .motion import MODEL_FPS
+from ..motion import MODEL_FPS
 
 
 @dataclass
@@ -26,8 +26,8 @@ class HeldOutRun:
 def evaluate_pipeline(pipeline, world, *, seed: int = 0, max_songs: int | None = None,
                       diffusion_only=None, progress: bool | None = None) -> HeldOutRun:
     """Score ``pipeline`` (a MotionRAGDiff) on ``world.split("test")`` against all of ``world``."""
-    from .metrics import evaluate
-    from .metrics.beats import music_beats
+    from ..metrics import evaluate
+    from ..metrics.beats import music_beats
     songs = list(world.split("test"))[:max_songs]
     rows = {"Ground Truth": [], "Random walk": [], "Stage 1": [], "Stage 2": []}
     if diffusion_only is not None:
@@ -41,7 +41,7 @@ def evaluate_pipeline(pipeline, world, *, seed: int = 0, max_songs: int | None =
         rows["Stage 1"].append(gen.motion_mg)
         rows["Stage 2"].append(gen.motion)
         if diffusion_only is not None:
-            from .diffusion.refine import refine
+            from ..diffusion.refine import refine
             rows["Diffusion only"].append(refine(None, gen.music_features, None, diffusion_only,
                                                  seed=seed + i, use_retrieval=False, progress=progress))
         beats.append(music_beats(song.audio, song.sr))

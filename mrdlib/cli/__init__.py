@@ -1,7 +1,7 @@
 """The ``mrd`` command line (also ``python -m mrdlib``).
 
     mrd info                         versions, rendering backend, data found
-    mrd demo [--music F] [--out D]   the main job (DESIGN.md section 7)
+    mrd demo [--music F] [--out D]   the main job (train/load, dance, video, metrics)
     mrd generate MUSIC --out DIR     dance for a music file
     mrd render MOTION --out FILE     a video/GIF/PNG of a motion file
     mrd evaluate                     the metrics table on the stub benchmark
@@ -14,7 +14,7 @@ import importlib
 import os
 import sys
 
-from .errors import MrdError
+from ..errors import MrdError
 
 EPILOG = """examples:
   mrd info
@@ -24,14 +24,15 @@ EPILOG = """examples:
   mrd train contrastive --profile tiny
 """
 
-# Sub-commands contributed by modules: (module, function adding the parser). A module that is
-# absent (an optional part not installed yet) simply contributes nothing.
-_PLUGINS = (
-    ("mrdlib.render_cli", "add_render_parser"),
-    ("mrdlib.contrastive_cli", "add_train_contrastive_parser"),
-    ("mrdlib.diffusion.cli", "add_train_diffusion_parser"),
-    ("mrdlib.pipeline_cli", "add_pipeline_parsers"),
-    ("mrdlib.metrics.cli", "add_evaluate_parser"),
+#: The command table: (module of mrdlib.cli, function adding its parser, parent command or None).
+#: Parsers import nothing heavy (torch, librosa, the renderer load when a command runs), and an
+#: import error is a bug to see, not a command to drop.
+COMMANDS = (
+    ("render", "add_render_parser", None),
+    ("generate", "add_pipeline_parsers", None),
+    ("evaluate", "add_evaluate_parser", None),
+    ("train_contrastive", "add_train_contrastive_parser", "train"),
+    ("train_diffusion", "add_train_diffusion_parser", "train"),
 )
 
 
@@ -40,7 +41,7 @@ def default_data_dir() -> str:
     env = os.environ.get("MRD_DATA")
     if env:
         return env
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     return os.path.join(here, "data_stubs")
 
 
@@ -51,7 +52,7 @@ def cmd_info(args) -> int:
              f"{platform.system()} {platform.machine()}"]
     # The backend first: importing pyrender/OpenGL before it would fix PyOpenGL's platform.
     try:
-        from . import render
+        from .. import render
         backend_line = f"rendering backend: {render.backend()}"
     except Exception as e:
         backend_line = f"rendering backend: unavailable ({type(e).__name__}: {e})"
@@ -70,7 +71,7 @@ def cmd_info(args) -> int:
         if os.path.isdir(folder):
             n = sum(f.endswith(pattern) for f in os.listdir(folder))
             lines.append(f"  {sub}: {n} files")
-    from .profiles import current_name
+    from ..profiles import current_name
     lines.append(f"profile: {current_name()}  cache: {_cache_dir()}")
     print("\n".join(lines))
     return 0
@@ -78,7 +79,7 @@ def cmd_info(args) -> int:
 
 def _cache_dir() -> str:
     try:
-        from .zoo import cache_dir
+        from ..course.zoo import cache_dir
         return str(cache_dir())
     except Exception:
         return os.environ.get("MRD_CACHE", os.path.expanduser("~/.cache/mrdlib"))
@@ -90,20 +91,34 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     info = sub.add_parser("info", help="versions, rendering backend, data found")
     info.set_defaults(func=cmd_info)
-    train = None
-    for module, fn in _PLUGINS:
-        try:
-            mod = importlib.import_module(module)
-        except ImportError:
-            continue
-        if fn.startswith("add_train_"):
-            if train is None:
-                train = sub.add_parser("train", help="train a course model").add_subparsers(
-                    dest="model", metavar="MODEL", required=True)
-            getattr(mod, fn)(train)
-        else:
-            getattr(mod, fn)(sub)
+    parents = {"train": sub.add_parser("train", help="train a course model").add_subparsers(
+        dest="model", metavar="MODEL", required=True)}
+    for module, add_parser, parent in COMMANDS:
+        mod = importlib.import_module(f"{__name__}.{module}")
+        getattr(mod, add_parser)(parents[parent] if parent else sub)
     return p
+
+
+def _one_line(text: str) -> str:
+    """A message on one line (an ffmpeg log inside an error has several)."""
+    return " | ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
+def _raise_interrupt(signum, frame):
+    """SIGTERM handler: stop the command as Ctrl-C does (same cleanup, same message)."""
+    raise KeyboardInterrupt
+
+
+def _sigterm_as_interrupt():
+    """Install ``_raise_interrupt`` for SIGTERM; returns the previous handler (None off the main
+    thread, where Python cannot set handlers)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    return signal.SIG_DFL if previous is None else previous     # None: set outside Python
 
 
 def main(argv=None) -> int:
@@ -112,11 +127,20 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    previous = _sigterm_as_interrupt()
     try:
         return int(args.func(args) or 0)
     except MrdError as e:
-        print(f"mrd: error: {e}", file=sys.stderr)
+        print(f"mrd: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mrd: interrupted (nothing half-written was left behind)", file=sys.stderr)
         return 130
+    except OSError as e:        # the last resort: commands name their files themselves
+        from .args import os_error_text
+        print(f"mrd: error: {_one_line(os_error_text(e))}", file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            import signal
+            signal.signal(signal.SIGTERM, previous)

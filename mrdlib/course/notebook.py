@@ -5,7 +5,7 @@ import os
 import random
 import warnings
 
-from . import profiles
+from .. import profiles
 
 #: CPU threads used for torch in notebooks (fixed so stored outputs are reproducible).
 NOTEBOOK_THREADS = 2

@@ -1,0 +1,186 @@
+"""The whole system: ``MotionRAGDiff`` = stage 1 (contrastive retrieval on a pruned motion graph,
+joint-angle smoothing) + stage 2 (diffusion refinement with multi-condition pairwise fusion).
+
+    music (any length)
+      -> 35-D features at 30 fps, beats                                  mrdlib.audio
+      -> music windows -> contrastive embedding -> graph search            mrdlib.stage1
+      -> motion_mg (stitched, smoothed), top-k candidates per window
+      -> refine(motion_mg, music, candidates)                             mrdlib.diffusion
+      -> motion_diff
+
+``fit`` gathers the three artefacts (the course models come from ``mrdlib.zoo``: cached, or
+trained deterministically; the graph is built from the training split of the database), ``save``
+writes them to one folder with a manifest (versions, profile, data fingerprint, checksums), ``load``
+verifies the manifest before reading anything.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import profiles
+from ..errors import DataError, ModelError
+from ..motion import MODEL_FPS, Motion
+
+CONTRASTIVE_DIR = "contrastive"
+DIFFUSION_DIR = "diffusion"
+GRAPH_BASE = "graph"
+
+
+@dataclass
+class Generation:
+    """What ``generate`` returns: ``motion`` (the requested stage), ``motion_mg`` (stage 1),
+    ``stage1`` (path, candidates, windows, emission: ``mrdlib.stage1.Stage1Result``),
+    ``music_features`` (T, 35) at 30 fps, ``duration`` seconds of music, the ``stage`` run and
+    the ``music`` (``mrdlib.music.Music``, decoded once: pass it on to the video and metrics)."""
+
+    motion: Motion
+    motion_mg: Motion
+    stage1: object
+    music_features: np.ndarray
+    duration: float
+    stage: int
+    music: object = None
+
+
+def course_world(profile=None):
+    """The synthetic world the course models learn from (``profile.world``: the same songs and
+    split as the zoo's contrastive data): a ``SynthDataset``; its ``test`` songs are never seen
+    in training."""
+    from ..data.synth import make_dataset
+    world = profiles.resolve(profile).world
+    return make_dataset(world.n_songs, world.seconds, world.seed)
+
+
+def database_fingerprint(motions) -> str:
+    from .manifest import fingerprint_arrays
+    return fingerprint_arrays(*[np.asarray(m.rotations, np.float32) for m in motions])
+
+
+class MotionRAGDiff:
+    """Music-to-dance by retrieval-augmented diffusion (Huang et al. 2025).
+
+    ``contrastive`` (ContrastiveModel), ``graph`` (pruned MotionGraph with clip embeddings),
+    ``diffusion`` (DiffusionModel), ``profile`` (the ``Profile`` tree every setting comes from;
+    a name is resolved), ``data_fingerprint`` of the graph database."""
+
+    def __init__(self, contrastive, graph, diffusion, profile, data_fingerprint: str):
+        self.contrastive = contrastive
+        self.graph = graph
+        self.diffusion = diffusion
+        self.profile = profiles.resolve(profile)
+        self.data_fingerprint = data_fingerprint
+
+    # ---- building -----------------------------------------------------------------------------
+    @classmethod
+    def fit(cls, dataset=None, profile=None, *, progress: bool | None = None,
+            graph_config=None) -> "MotionRAGDiff":
+        """Train (or load from the zoo cache) the contrastive and diffusion models of ``profile``
+        (a name or a ``Profile``, resolved here once) and build + prune the motion graph
+        (``profile.graph``, or ``graph_config``) from ``dataset`` (a SynthDataset, a list of
+        Motion or of items with ``.motion``; default: the training split of the course world)."""
+        from . import zoo
+        from ..graph.stage1 import Embedder, _motions_of, build_graph
+        prof = profiles.resolve(profile)
+        if dataset is None:
+            dataset = course_world(prof).split("train")
+        motions, names = _motions_of(dataset)
+        if not motions:
+            raise DataError("fit: expected a database with at least one motion, found none")
+        # the graph keeps take names (no edges into overlapping windows of the same take)
+        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS)).copy(meta={**m.meta, "name": n})
+                     for m, n in zip(motions, names)]
+        cm = zoo.contrastive(prof, progress=progress)
+        graph = build_graph(motions30, Embedder.from_contrastive(cm),
+                            config=graph_config or prof.graph)
+        dm = zoo.diffusion(prof, progress=progress, contrastive_model=cm)
+        return cls(cm, graph, dm, prof, database_fingerprint(motions30))
+
+    # ---- persistence --------------------------------------------------------------------------
+    def save(self, folder) -> str:
+        """Write every artefact under ``folder`` plus ``manifest.json``; returns the folder.
+        Written into a temporary sibling folder first and renamed, so a failure leaves nothing."""
+        import shutil
+        import tempfile
+        from ..diffusion.train import save_model
+        from .manifest import write_manifest
+        folder = os.path.abspath(os.fspath(folder))
+        parent = os.path.dirname(folder)
+        try:
+            os.makedirs(parent, exist_ok=True)
+            tmp = tempfile.mkdtemp(prefix=".tmp-model-", dir=parent)
+        except OSError as e:
+            raise ModelError(f"{folder}: cannot write the model folder here ({e.strerror})") from None
+        try:
+            self.contrastive.save(os.path.join(tmp, CONTRASTIVE_DIR), meta=getattr(self.contrastive, "meta", {}))
+            save_model(os.path.join(tmp, DIFFUSION_DIR), self.diffusion)
+            self.graph.save(os.path.join(tmp, GRAPH_BASE))
+            files = [os.path.relpath(os.path.join(r, f), tmp) for r, _, fs in os.walk(tmp) for f in fs]
+            write_manifest(tmp, files, profile=self.profile.name,
+                           data_fingerprint=self.data_fingerprint)
+            if os.path.exists(folder):
+                shutil.rmtree(folder)
+            os.replace(tmp, folder)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return folder
+
+    @classmethod
+    def load(cls, folder, *, profile=None) -> "MotionRAGDiff":
+        """Inverse of ``save``; refuses a folder whose manifest, checksums or profile do not match."""
+        from ..contrastive import ContrastiveModel
+        from ..diffusion.data import contrastive_music_embedder
+        from ..diffusion.train import load_model
+        from ..graph import MotionGraph
+        from .manifest import verify_manifest
+        folder = os.fspath(folder)
+        m = verify_manifest(folder, profile=None if profile is None else
+                            profiles.current_name(profile))
+        cm = ContrastiveModel.load(os.path.join(folder, CONTRASTIVE_DIR))
+        dm = load_model(os.path.join(folder, DIFFUSION_DIR), candidate_encoder=cm.motion_encoder,
+                        music_embedder=contrastive_music_embedder(cm))
+        graph = MotionGraph.load(os.path.join(folder, GRAPH_BASE))
+        prof = profile if isinstance(profile, profiles.Profile) else profiles.resolve(m["profile"])
+        return cls(cm, graph, dm, prof, m["data_fingerprint"])
+
+    # ---- generating ---------------------------------------------------------------------------
+    def music_features(self, music, sr: int | None = None) -> np.ndarray:
+        """(T, 35) features at 30 fps of a path (wav/mp3/flac/ogg), an array at ``sr`` or a
+        ``Music``."""
+        from ..music import Music
+        return Music.load(music, sr).features
+
+    def generate(self, music, sr: int | None = None, *, stage: int = 2, seed: int = 0,
+                 progress: bool | None = None, stage1_config=None, **refine_kwargs) -> Generation:
+        """A dance for ``music`` (a ``Music``, a file path, or samples at ``sr``) of any length:
+        exactly ``floor(duration * 30)`` frames at 30 fps. ``stage=1`` stops after retrieval
+        (``motion_mg``); ``stage=2`` refines it with ``profile.refine`` (keyword arguments of
+        ``mrdlib.diffusion.refine.refine`` override it)."""
+        from ..audio import SPECTROGRAM_SR
+        from ..graph.stage1 import stage1
+        from ..music import Music
+        if stage not in (1, 2):
+            raise DataError(f"stage: expected 1 or 2, found {stage!r}")
+        music = Music.load(music, sr)
+        res = stage1(music, self.graph, self.contrastive,
+                     config=stage1_config or self.profile.stage1)
+        motion = res.motion_mg
+        if stage == 2:
+            from ..diffusion.refine import refine
+            dm = self.diffusion
+            cands = res.candidate_motion(self.graph, dm.cfg.fusion.n_candidates)
+            reads_audio = getattr(dm.music_embedder, "reads_audio", False)
+            audio16 = music.audio_at(SPECTROGRAM_SR) if reads_audio else None
+            options = {**self.profile.refine.options(), **refine_kwargs}
+            motion = refine(res.motion_mg, music.features, cands, dm, seed=seed,
+                            progress=progress, audio=audio16, **options)
+        return Generation(motion, res.motion_mg, res, music.features, music.duration, stage,
+                          music)
+
+    def random_walk(self, n_frames: int, seed: int = 0) -> Motion:
+        """The baseline of the paper's tables: a random walk on the same graph, stitched alike."""
+        from ..graph.stage1 import random_walk_motion
+        return random_walk_motion(self.graph, n_frames, seed)

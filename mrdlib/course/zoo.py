@@ -1,0 +1,237 @@
+"""The course models: trained once, deterministically, cached, and loaded in seconds afterwards, so
+every notebook (02, 03 and the later ones) gets the same model whichever runs first.
+
+Cache layout (``cache_dir()`` = ``$MRD_CACHE`` or ``~/.cache/mrdlib``)::
+
+    <cache>/data/<name>-<profile>-<key>/{train,val,test}.npz      windowed data sets
+    <cache>/models/<name>-<profile>-<key>/model.safetensors        weights
+                                         /config.json             config + metadata (history, ...)
+
+The key is a hash of everything the result depends on: the model config, the data (the windows'
+own fingerprint, itself keyed by the data settings and the source code that makes the data), the
+source code of the model's package and mrdlib's version. Change any of them and a new entry is
+trained; nothing stale is ever loaded. Entries are written to a temporary folder and renamed, so an
+interrupted run leaves no half model behind, and two processes racing to train the same entry
+both end with a complete one.
+
+Both recipes are here: ``contrastive(profile)`` (Sec. 3.1) and ``diffusion(profile)`` (Sec. 3.3),
+each reading its settings from the ``Profile`` tree (``mrdlib.profiles``). To add a model, write
+``<name>(profile)`` that builds a key with ``cache_key`` and calls ``cached_model`` with a
+``train`` function (returning a model with ``save(folder, meta=...)``) and a ``load`` function.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .. import __version__, profiles
+from ..errors import ModelError
+
+# ------------------------------------------------------------------------------------------------
+# Shared machinery
+# ------------------------------------------------------------------------------------------------
+
+
+def cache_dir() -> Path:
+    """``$MRD_CACHE`` or ``~/.cache/mrdlib`` (created on first use)."""
+    root = Path(os.environ.get("MRD_CACHE") or Path.home() / ".cache" / "mrdlib")
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def source_fingerprint(*relative_paths: str) -> str:
+    """sha256 of mrdlib source files or folders (paths relative to the package, e.g.
+    ``"contrastive"``, ``"audio.py"``): any edit to the code that makes a model changes its key."""
+    pkg = Path(__file__).resolve().parent.parent          # the mrdlib package
+    h = hashlib.sha256()
+    for rel in relative_paths:
+        p = pkg / rel
+        files = sorted(p.rglob("*.py")) if p.is_dir() else sorted(pkg.glob(rel)) if "*" in rel else [p]
+        for f in files:
+            if f.exists():
+                h.update(str(f.relative_to(pkg)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(**parts) -> str:
+    """A short stable hash of JSON-serialisable ``parts`` (config dicts, fingerprints, version)."""
+    blob = json.dumps({"mrdlib": __version__, **parts}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _publish(tmp: Path, final: Path) -> None:
+    """Rename a finished temporary folder onto ``final`` (if another process won the race, keep
+    theirs and drop ours)."""
+    try:
+        os.replace(tmp, final)
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def cached_model(kind: str, profile: str, key: str, train: Callable[[], tuple], load: Callable):
+    """Load ``models/<kind>-<profile>-<key>`` with ``load(folder)``, or call ``train()`` ->
+    ``(model, meta)``, save it there (``model.save(folder, meta=meta)``) and return it. A corrupt
+    entry (ModelError on load) is trained again."""
+    final = cache_dir() / "models" / f"{kind}-{profile}-{key}"
+    if final.exists():
+        try:
+            return load(final)
+        except ModelError:
+            shutil.rmtree(final, ignore_errors=True)
+    model, meta = train()
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{kind}-", dir=final.parent))
+    model.save(tmp, meta=meta)
+    _publish(tmp, final)
+    return load(final)
+
+
+# ------------------------------------------------------------------------------------------------
+# Contrastive model (paper Sec. 3.1) -- owner: contrastive issue
+# ------------------------------------------------------------------------------------------------
+
+#: Source files whose code decides the synthetic data and its windows.
+DATA_SOURCES = ("data/synth*.py", "data/windows.py", "audio.py", "motion.py", "skeleton.py",
+                "rotations.py")
+
+
+@dataclass(frozen=True)
+class ContrastiveData:
+    """Windows of the profile's synthetic world, by song split: ``train`` with the training stride
+    (overlapping windows), ``val`` and ``test`` with stride = window (non-overlapping) and one
+    window per distinct music, so every query has exactly one right answer."""
+
+    train: object
+    val: object
+    test: object
+
+
+def contrastive_data(profile: str | None = None, config=None) -> ContrastiveData:
+    """The windows the course's contrastive model is trained and evaluated on (cached .npz)."""
+    from ..data.synth import make_dataset
+    from ..data.windows import WindowSet, paired_windows
+
+    prof = profiles.resolve(profile)
+    name = prof.name
+    config = config or prof.contrastive
+    n_songs, seconds, seed = prof.world.n_songs, prof.world.seconds, prof.world.seed
+    with_audio = config.music.kind == "spectrogram"
+    spec = {"n_songs": n_songs, "seconds": seconds, "seed": seed, "window_s": config.window_s,
+            "stride_s": config.stride_s, "audio": with_audio}
+    key = cache_key(spec=spec, src=source_fingerprint(*DATA_SOURCES))
+    folder = cache_dir() / "data" / f"contrastive-{name}-{key}"
+    splits = ("train", "val", "test")
+    if all((folder / f"{s}.npz").exists() for s in splits):
+        try:
+            return ContrastiveData(*(WindowSet.load(folder / f"{s}.npz") for s in splits))
+        except Exception:  # unreadable cache entry: rebuild it below
+            shutil.rmtree(folder, ignore_errors=True)
+    dataset = make_dataset(n_songs, seconds, seed)
+    sets = {}
+    for s in splits:
+        if s == "train":
+            sets[s] = paired_windows(dataset.split(s), config.window_s, config.stride_s,
+                                     with_audio=with_audio)
+        else:
+            sets[s] = paired_windows(dataset.split(s), config.window_s, config.window_s,
+                                     with_audio=with_audio).one_per_music()
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-data-", dir=folder.parent))
+    for s in splits:
+        sets[s].save(tmp / f"{s}.npz")
+    _publish(tmp, folder)
+    return ContrastiveData(sets["train"], sets["val"], sets["test"])
+
+
+def contrastive(profile: str | None = None, *, config=None, progress: bool | None = None):
+    """The course's ContrastiveModel for ``profile`` (eval mode): from the cache, or trained
+    deterministically on ``contrastive_data(profile)`` (tiny: well under a minute on 2 cores).
+    ``model.meta`` holds the training ``history``, the data fingerprint and the profile."""
+    from ..contrastive import ContrastiveModel, train_contrastive
+
+    prof = profiles.resolve(profile)
+    name = prof.name
+    config = config or prof.contrastive
+    data = contrastive_data(prof, config)
+    data_fp = data.train.fingerprint() + data.val.fingerprint()
+    key = cache_key(config=config.to_dict(), data=data_fp, src=source_fingerprint("contrastive"))
+
+    def train():
+        result = train_contrastive(config, data.train, val_windows=data.val, progress=progress)
+        return result.model, {"history": result.history, "data_fingerprint": data_fp,
+                              "profile": name, "mrdlib": __version__}
+
+    return cached_model("contrastive", name, key, train, ContrastiveModel.load)
+
+
+# ------------------------------------------------------------------------------------------------
+# Diffusion model (paper Sec. 3.3)
+# ------------------------------------------------------------------------------------------------
+
+
+def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None, config=None,
+              progress: bool | None = None, contrastive_model=None):
+    """The course's stage-2 DiffusionModel for ``profile`` (EMA weights, eval mode, contrastive
+    encoders attached), cached or trained deterministically on the contrastive model's training
+    windows (``contrastive_data``), with candidates retrieved by the course contrastive model from
+    other songs. ``retrieval=False``: the diffusion-only baseline, same model and training budget
+    with the candidates always dropped. ``steps`` overrides the profile's training steps (the
+    benchmark trains longer). ``model.meta`` holds the training history and timing. The key
+    covers the configs, the data, the contrastive model and the source of ``diffusion/``."""
+    import time
+
+    from ..diffusion.data import contrastive_music_embedder, training_data
+    from ..diffusion.model import seeded_model
+    from ..diffusion.train import load_model, train
+
+    prof = profiles.resolve(profile)
+    name = prof.name
+    cm = contrastive_model if contrastive_model is not None else contrastive(prof)
+    cdata = contrastive_data(prof)
+    cfg = diffusion_config(prof, cm, cdata.train.window, config=config, retrieval=retrieval)
+    tcfg = prof.diffusion_train if steps is None else dataclasses.replace(prof.diffusion_train,
+                                                                          steps=steps)
+    cm_key = cache_key(config=cm.config.to_dict(),
+                       meta=getattr(cm, "meta", {}).get("data_fingerprint"))
+    key = cache_key(config=cfg.to_dict(), train=dataclasses.asdict(tcfg),
+                    data=cdata.train.fingerprint(), contrastive=cm_key,
+                    src=source_fingerprint("diffusion"))
+    embedder = contrastive_music_embedder(cm)
+
+    def fit():
+        t0 = time.perf_counter()
+        data, norm, mu, sd = training_data(cdata.train, cm, cfg.fusion.n_candidates,
+                                           retrieval=retrieval)
+        model = seeded_model(tcfg.seed, cfg, norm, music_mean=mu, music_std=sd)
+        result = train(model, data, tcfg, progress=progress)
+        meta = {"history": result.history, "train_seconds": time.perf_counter() - t0,
+                "profile": name, "n_windows": len(data), "mrdlib": __version__}
+        result.model.meta = meta
+        return result.model, meta
+
+    def load(folder):
+        m = load_model(folder, candidate_encoder=cm.motion_encoder, music_embedder=embedder)
+        m.meta = json.loads((folder / "config.json").read_text()).get("meta", {})
+        return m
+
+    return cached_model("diffusion" if retrieval else "diffusion-only", name, key, fit, load)
+
+
+def diffusion_config(profile, contrastive_model, window: int, *, config=None,
+                     retrieval: bool = True):
+    """The profile's DiffusionConfig fitted to a trained contrastive model: the fusion reads its
+    motion tokens (``candidate_dim``, ``candidate_stride``) and music embedding (``emb_dim``);
+    ``window`` frames per training window."""
+    cm = contrastive_model
+    base = config or profiles.resolve(profile).diffusion
+    fusion = dataclasses.replace(base.fusion, candidate_dim=cm.config.motion.channels,
+                                 emb_dim=cm.embed_dim,
+                                 candidate_stride=cm.motion_encoder.downsample)
+    return dataclasses.replace(base, window=window, fusion=fusion, retrieval=retrieval)

@@ -1,0 +1,106 @@
+"""``Music``: one piece of music decoded once, with everything the system reads from it.
+
+    Music.load(path)             decode the file once (wav, mp3, flac, ogg, ...)
+    Music.load(array, sr=...)    or take samples already in memory
+      .audio (N,) float32 mono at .sr Hz          the soundtrack (video) and the 16 kHz encoder
+      .features (T, 35) at 30 fps                 EDGE's features (stage 1, stage 2, metrics)
+      .beat_times (B,) seconds                    the features' beat column
+      .audio_at(rate)                             the samples at another rate (resampled, cached)
+
+Stage 1, stage 2, the metrics and the video writer take this value instead of a path, so a song
+is never decoded twice on the way through ``mrd generate`` (``DECODES`` counts the decodes of
+this process, for tests).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import audio as _audio
+from .errors import DataError
+
+#: Files decoded by ``Music.load`` in this process (a test counts them).
+DECODES = {"count": 0}
+
+
+@dataclass(frozen=True, eq=False)
+class Music:
+    """Decoded music: ``audio`` (N,) float32 mono at ``sr`` Hz, ``features`` (T, 35) float32 at
+    30 fps with ``T = floor(duration * 30)``, and ``source`` (the file, or "audio array")."""
+
+    audio: np.ndarray
+    sr: int
+    features: np.ndarray
+    source: str = "audio array"
+    _resampled: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def load(cls, music, sr: int | None = None) -> "Music":
+        """A ``Music`` from a file path (decoded once) or an (N,) / (N, C) array at ``sr`` Hz;
+        a ``Music`` is returned as it is. Bad input raises ``AudioError`` naming the file."""
+        if isinstance(music, Music):
+            return music
+        if isinstance(music, (str, os.PathLike)):
+            source = os.fspath(music)
+            if os.path.isdir(source):
+                raise DataError(f"{source}: expected a music file (wav, mp3, flac, ogg), found a "
+                                f"directory")
+            if not os.path.exists(source):
+                raise DataError(f"{source}: music file not found")
+            y = _audio.load_audio(source, _audio.FEATURE_SR)
+            DECODES["count"] += 1
+            rate = _audio.FEATURE_SR
+        else:
+            if sr is None:
+                raise DataError("music: an audio array needs its sample rate (sr=...)")
+            source = "audio array"
+            y = _audio.load_audio(np.asarray(music), _audio.FEATURE_SR, source_sr=sr)
+            rate = _audio.FEATURE_SR
+        feats = _audio.music_features(y, rate)
+        return cls(np.asarray(y, np.float32), int(rate), np.asarray(feats, np.float32), source)
+
+    @classmethod
+    def from_features(cls, features, source: str = "features") -> "Music":
+        """Features only (no audio): enough for every part but the spectrogram encoder and the
+        soundtrack, which say so when asked."""
+        f = np.asarray(features, np.float32)
+        if f.ndim != 2 or f.shape[1] != _audio.N_MUSIC_FEATURES:
+            raise DataError(f"{source}: expected (T, {_audio.N_MUSIC_FEATURES}) music features at "
+                            f"30 fps, found shape {f.shape}")
+        return cls(np.zeros(0, np.float32), 0, f, source)
+
+    # ---- what the parts read ---------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        """T, frames at 30 fps."""
+        return len(self.features)
+
+    @property
+    def duration(self) -> float:
+        """Seconds covered by the features (T / 30)."""
+        return self.n_frames / _audio.FEATURE_FPS
+
+    @property
+    def has_audio(self) -> bool:
+        return self.sr > 0 and len(self.audio) > 0
+
+    @property
+    def beat_times(self) -> np.ndarray:
+        """(B,) beat times in seconds: the frames of the features' one-hot beat column."""
+        return np.flatnonzero(self.features[:, _audio.BEAT_COLUMN] > 0.5) / _audio.FEATURE_FPS
+
+    def audio_at(self, rate: int) -> np.ndarray:
+        """(N',) the samples at ``rate`` Hz (resampled once, then cached)."""
+        if not self.has_audio:
+            raise DataError(f"{self.source}: this part needs the audio, but only features were "
+                            f"given (pass the music file or samples with their sr)")
+        if rate == self.sr:
+            return self.audio
+        if rate not in self._resampled:
+            self._resampled[rate] = _audio.load_audio(self.audio, rate, source_sr=self.sr)
+        return self._resampled[rate]
+
+    def __len__(self) -> int:
+        return self.n_frames
