@@ -7,15 +7,19 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= mrd_out
 
-.PHONY: demo test unit notebooks nbcheck bench stubs setup system-deps clean
+.PHONY: demo test unit lint notebooks nbcheck bench stubs setup system-deps clean
 
 demo: $(STAMP)
 	$(BIN)/mrd demo --out $(OUT)
 
 test: $(STAMP)
+	$(BIN)/ruff check --no-cache .
 	$(BIN)/python tools/warmup_librosa.py
 	$(BIN)/python -m pytest -q tests
 	$(BIN)/python -m pytest -q --nbval notebooks --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
+
+lint: $(STAMP)
+	$(BIN)/ruff check --no-cache .
 
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q tests

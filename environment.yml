@@ -35,3 +35,4 @@ dependencies:
       - ema-pytorch>=0.5
       - pyrender==0.1.45
       - bvh>=0.3
+      - ruff==0.17.7

@@ -36,7 +36,7 @@ sys.path.insert(0, HERE)
 from _machine import write_result  # noqa: E402
 
 BENCH_STEPS = int(os.environ.get("MRD_BENCH_DIFFUSION_STEPS", "1200"))
-SDEDIT = {"strength": 0.08, "guidance": 1.0}   # the course's stage-2 setting (mrdlib.pipeline.REFINE_SETTINGS)
+SDEDIT = {"strength": 0.08, "guidance": 1.0}   # the course stage 2 (Profile.tiny().refine)
 SDEDIT_STRENGTH = SDEDIT["strength"]
 SMOOTH = {"smooth_frames": 2.0}                # the same low-pass for every diffusion row
 SEED = 0

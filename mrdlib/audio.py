@@ -111,6 +111,16 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
     return np.ascontiguousarray(y, dtype=np.float32)
 
 
+def read_audio(path, *, min_duration_s: float = MIN_DURATION_S) -> tuple[np.ndarray, int]:
+    """Decode a file once at its own rate: ``(y (N,) mono float32, rate)``, with every check of
+    ``load_audio`` (header, damage, silence, loudness, length) and the file named in errors."""
+    name = os.fspath(path)
+    data, rate = _read_file(name)
+    y = _to_mono(data, name)
+    _check_signal(y, rate, name, min_duration_s)
+    return np.ascontiguousarray(y, dtype=np.float32), int(rate)
+
+
 def _read_file(path: str) -> tuple[np.ndarray, int]:
     """Decode ``path`` to ``(mono samples (N,), rate)``: soundfile first, then ffmpeg.
 

@@ -45,7 +45,8 @@ def atomic_write_text(path, text: str) -> None:
 
 
 def save_safetensors(path, tensors: dict) -> None:
-    """Write a dict of torch tensors as safetensors, atomically (detached, on the CPU, contiguous)."""
+    """Write a dict of torch tensors as safetensors, atomically (detached, on the CPU,
+    contiguous)."""
     from safetensors.torch import save_file
     with atomic_path(path) as tmp:
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp)
@@ -54,6 +55,7 @@ def save_safetensors(path, tensors: dict) -> None:
 def load_safetensors(path) -> dict:
     """Read a safetensors file; a corrupt one raises ``ModelError`` naming it (never unpickles)."""
     from safetensors.torch import load_file
+
     from .errors import ModelError
     try:
         return load_file(os.fspath(path))
@@ -79,3 +81,206 @@ def fingerprint_arrays(*arrays) -> str:
         h.update(str((a.shape, a.dtype.str)).encode())
         h.update(a.tobytes())
     return h.hexdigest()[:16]
+
+
+# ---- folders written as a unit -------------------------------------------------------------------
+#: How the temporary siblings of a folder NAME are named: ``.NAME.tmp-XXXXXXXX`` (being written,
+#: or after the swap, the previous content being deleted) and ``.NAME.old-XXXXXXXX`` (the previous
+#: content moved aside, only where an atomic swap is not available).
+_STALE_KINDS = ("tmp", "old")
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _stale_pattern(name: str):
+    import re
+    return re.compile(r"\." + re.escape(name) + r"\.(tmp|old)-[A-Za-z0-9_]{8}\Z")
+
+
+def _lock(path):
+    """An fd holding an exclusive flock on the folder ``path`` (None where the lock is not
+    possible); a crashed process's lock is released by the kernel."""
+    try:
+        import fcntl
+    except ImportError:                       # not POSIX: no lock (stale folders look in use)
+        return None
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _unlock(fd) -> None:
+    if fd is not None:
+        os.close(fd)
+
+
+def clean_stale(folder) -> list:
+    """Remove the temporary siblings of ``folder`` left by a killed run (recognised by their name,
+    and not locked by a live run). A previous content moved aside is put back where ``folder``
+    is missing (the run died between its two renames). Returns what was removed or restored."""
+    folder = os.path.abspath(os.fspath(folder))
+    parent, name = os.path.split(folder)
+    pattern = _stale_pattern(name)
+    try:
+        entries = sorted(os.listdir(parent))
+    except OSError:
+        return []
+    done = []
+    for entry in entries:
+        match = pattern.match(entry)
+        path = os.path.join(parent, entry)
+        if not match or os.path.islink(path) or not os.path.isdir(path):
+            continue
+        fd = _lock(path)
+        if fd is None:                        # a live run holds it (or it cannot be locked)
+            continue
+        try:
+            if match.group(1) == "old" and not os.path.lexists(folder):
+                os.rename(path, folder)
+            else:
+                _remove(path)
+            done.append(path)
+        finally:
+            _unlock(fd)
+    return done
+
+
+def _exchange(a: str, b: str) -> bool:
+    """Swap the paths ``a`` and ``b`` atomically (Linux renameat2 RENAME_EXCHANGE); False where
+    the system or file system cannot."""
+    import ctypes
+    import errno
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, getattr(errno, "ENOTSUP", -1),
+               getattr(errno, "EOPNOTSUPP", -1)):
+        return False
+    raise OSError(err, os.strerror(err), b)
+
+
+@contextlib.contextmanager
+def _signals_deferred():
+    """SIGINT/SIGTERM arriving inside are held back and re-delivered at the end (main thread only),
+    so a rename sequence and its clean-up run to completion."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    saved = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        saved[sig] = signal.signal(sig, lambda signum, frame: pending.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        for sig in pending[:1]:
+            handler = saved[sig]
+            if callable(handler):
+                handler(sig, None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), sig)
+
+
+def _publish(tmp: str, folder: str) -> None:
+    """Put the finished ``tmp`` at ``folder``, deleting what ``folder`` held before. One atomic
+    swap where the system has one (a kill at any moment leaves the old or the new content at
+    ``folder``); else two renames, undone by ``clean_stale`` if the run dies between them."""
+    import secrets
+    if not os.path.lexists(folder):
+        os.rename(tmp, folder)
+        return
+    if _exchange(tmp, folder):
+        _remove(tmp)                                  # now the previous content
+        return
+    parent, name = os.path.split(folder)
+    old = os.path.join(parent, f".{name}.old-{secrets.token_hex(4)}")
+    fd = _lock(folder)
+    try:
+        os.rename(folder, old)
+        try:
+            os.rename(tmp, folder)
+        except BaseException:
+            os.rename(old, folder)
+            raise
+    finally:
+        _unlock(fd)
+    _remove(old)
+
+
+def _remove(path: str) -> None:
+    """Delete a folder tree or a file, as far as possible."""
+    import shutil
+    if os.path.isdir(path) and not os.path.islink(path):
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(OSError):
+            os.remove(path)
+
+
+def _created_parents(folder: str) -> list:
+    """The missing ancestors of ``folder``, outermost first."""
+    missing = []
+    parent = os.path.dirname(folder)
+    while parent and not os.path.lexists(parent):
+        missing.append(parent)
+        up = os.path.dirname(parent)
+        if up == parent:
+            break
+        parent = up
+    return missing[::-1]
+
+
+@contextlib.contextmanager
+def staged_folder(folder, *, check=None):
+    """Write a folder as a unit: yields a temporary sibling ``.NAME.tmp-XXXXXXXX`` to fill; on
+    success it replaces ``folder`` whole (with one atomic swap on Linux), on any error or
+    interrupt it is deleted, so ``folder`` holds its previous content, all of it, or the new.
+
+    ``check(folder)`` (raising when the existing ``folder`` must not be replaced) runs before
+    anything is created and again right before publishing. Stale siblings of killed runs are
+    removed first (``clean_stale``). Missing parents are created, and removed again on failure."""
+    folder = os.path.realpath(os.path.abspath(os.fspath(folder)))
+    parent, name = os.path.split(folder)
+    if check is not None and os.path.lexists(folder):
+        check(folder)
+    created = _created_parents(folder)
+    tmp = lock = None
+    try:
+        os.makedirs(parent, exist_ok=True)
+        clean_stale(folder)
+        tmp = tempfile.mkdtemp(prefix=f".{name}.tmp-", dir=parent)
+        lock = _lock(tmp)
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())             # mkdtemp makes 0700
+        with _signals_deferred():
+            if check is not None and os.path.lexists(folder):
+                check(folder)
+            _publish(tmp, folder)
+            tmp = None
+    except BaseException:
+        with _signals_deferred():
+            if tmp is not None:
+                _remove(tmp)
+            for path in reversed(created):
+                with contextlib.suppress(OSError):
+                    os.rmdir(path)                   # only if empty: never someone else's files
+        raise
+    finally:
+        _unlock(lock)

@@ -27,8 +27,9 @@ DECODES = {"count": 0}
 
 @dataclass(frozen=True, eq=False)
 class Music:
-    """Decoded music: ``audio`` (N,) float32 mono at ``sr`` Hz, ``features`` (T, 35) float32 at
-    30 fps with ``T = floor(duration * 30)``, and ``source`` (the file, or "audio array")."""
+    """Decoded music: ``audio`` (N,) float32 mono at ``sr`` Hz (the file's own rate, so the
+    video's soundtrack keeps its quality), ``features`` (T, 35) float32 at 30 fps with
+    ``T = floor(N / sr * 30)``, and ``source`` (the file, or "audio array")."""
 
     audio: np.ndarray
     sr: int
@@ -49,15 +50,13 @@ class Music:
                                 f"directory")
             if not os.path.exists(source):
                 raise DataError(f"{source}: music file not found")
-            y = _audio.load_audio(source, _audio.FEATURE_SR)
+            y, rate = _audio.read_audio(source)          # the file's own rate: full quality
             DECODES["count"] += 1
-            rate = _audio.FEATURE_SR
         else:
             if sr is None:
                 raise DataError("music: an audio array needs its sample rate (sr=...)")
             source = "audio array"
-            y = _audio.load_audio(np.asarray(music), _audio.FEATURE_SR, source_sr=sr)
-            rate = _audio.FEATURE_SR
+            y, rate = _audio.load_audio(np.asarray(music), sr, source_sr=sr), sr
         feats = _audio.music_features(y, rate)
         return cls(np.asarray(y, np.float32), int(rate), np.asarray(feats, np.float32), source)
 

@@ -130,3 +130,31 @@ def test_old_import_paths_still_work():
     from mrdlib.render import widgets as new_widgets
     assert old_pipeline is new_pipeline and old_stage1 is new_stage1
     assert zoo is new_zoo and widgets is new_widgets
+
+
+def test_every_model_folder_reads_through_one_helper(tmp_path):
+    """Contrastive and diffusion models share one folder format and its one set of errors."""
+    import json
+
+    import torch
+
+    from mrdlib.errors import ModelError
+    from mrdlib.model_folder import read_model_folder, save_model_folder
+    save_model_folder(tmp_path / "m", {"w": torch.ones(2)}, {"config": {"a": 1}})
+    tensors, config = read_model_folder(tmp_path / "m")
+    assert config == {"config": {"a": 1}} and torch.equal(tensors["w"], torch.ones(2))
+    (tmp_path / "m" / "config.json").write_text(json.dumps([1, 2]))
+    with pytest.raises(ModelError, match="expected a JSON object, found list"):
+        read_model_folder(tmp_path / "m")
+    (tmp_path / "m" / "config.json").write_text("{not json")
+    with pytest.raises(ModelError, match="as JSON, found unreadable"):
+        read_model_folder(tmp_path / "m", "contrastive model")
+    from mrdlib.contrastive import ContrastiveModel
+    from mrdlib.diffusion.train import load_model
+    for loader, what in ((ContrastiveModel.load, "contrastive model"),
+                         (load_model, "diffusion checkpoint")):
+        with pytest.raises(ModelError, match=f"expected a saved {what} file, found nothing"):
+            loader(tmp_path / "empty")
+    save_model_folder(tmp_path / "d", {"w": torch.ones(2)}, {"diffusion": {"window": "x"}})
+    with pytest.raises(ModelError, match="expected a diffusion config JSON"):
+        load_model(tmp_path / "d")

@@ -5,14 +5,14 @@ import torch
 
 from diffusion_helpers import W, random_motion, tiny_model
 from mrdlib.diffusion import refine
-from mrdlib.diffusion.longform import (guidance_ramp, overlap_constraint, stitch, window_starts,
-                                       windows_of)
+from mrdlib.diffusion.longform import guidance_ramp, overlap_constraint, stitch
+from mrdlib.windows import slices_of, starts_covering
 from mrdlib.errors import DataError
 
 
 @pytest.mark.parametrize("T", [5, 16, 17, 40, 41])
 def test_windows_cover_the_song(T):
-    s = window_starts(T, 16, 8)
+    s = starts_covering(T, 16, 8)
     assert s[0] == 0 and s[-1] + 16 >= T and (np.diff(s) == 8).all()
     assert len(s) == 1 or s[-2] + 16 < T
 
@@ -28,8 +28,8 @@ def test_overlap_constraint_chains():
 def test_stitch_of_consistent_windows_is_the_motion():
     mo = random_motion(45, 2)
     vec = mo.to_vector()
-    s = window_starts(45, 16, 8)
-    out = stitch(windows_of(vec, s, 16), s, 45)
+    s = starts_covering(45, 16, 8)
+    out = stitch(slices_of(vec, s, 16), s, 45)
     assert out.shape == (45, 151)
     np.testing.assert_allclose(out, vec, atol=1e-4)
 
@@ -76,7 +76,7 @@ def test_refine_memory_is_bounded_by_the_chunk():
     mo, music, cands = _inputs(120)
     refine(mo, music, cands, m, eta=0.0, steps=3, chunk_windows=3)
     assert max(seen) <= 2 * 3                       # cond + uncond rows of one chunk
-    assert len(window_starts(120, W, W // 2)) > 3
+    assert len(starts_covering(120, W, W // 2)) > 3
 
 
 def test_refine_sdedit_start_stays_closer_to_motion_mg():

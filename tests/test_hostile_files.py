@@ -431,7 +431,8 @@ def _npy(tmp_path, array, name="001.npy", allow_pickle=False):
     (lambda: np.zeros((2, 315), complex),
      "expected a (T, 315) array of real numbers, found dtype complex128 (its imaginary part "
      "would be lost)"),
-    (lambda: np.zeros((2, 315), bool), "expected a (T, 315) array of real numbers, found dtype bool"),
+    (lambda: np.zeros((2, 315), bool),
+     "expected a (T, 315) array of real numbers, found dtype bool"),
     (lambda: np.array([[{}] * 315] * 2, dtype=object),
      "expected a (T, 315) array of real numbers, found dtype object"),
     (lambda: np.zeros(315), "expected shape (T, 315), found (315,)"),

@@ -21,7 +21,7 @@ def song_file(tmp_path_factory):
 def test_music_holds_audio_features_and_beats(song_file):
     path, song = song_file
     m = Music.load(path)
-    assert m.source == path and m.sr == audio.FEATURE_SR and m.has_audio
+    assert m.source == path and m.sr == song.sr and m.has_audio           # the file's own rate
     assert m.features.shape == (int(len(song.audio) * 30 // song.sr), audio.N_MUSIC_FEATURES)
     np.testing.assert_array_equal(m.features, audio.music_features(m.audio, m.sr))
     beat_frames = np.flatnonzero(m.features[:, audio.BEAT_COLUMN] > 0.5)
@@ -52,24 +52,23 @@ def test_bad_music_arguments_name_what_was_found(tmp_path):
 
 
 def test_mrd_generate_decodes_the_music_once(song_file, tmp_path, monkeypatch):
-    """A test that counts decodes: every decode of a file goes through ``load_audio`` with a
-    path, and the video writer is handed samples, never the file."""
+    """A test that counts decodes: every decode of a file goes through ``audio._read_file``,
+    and the video writer is handed samples, never the file."""
     from mrdlib import cli
     from mrdlib.render import video
     path, _ = song_file
     decodes, soundtracks = [], []
-    real_load, real_audio_file = audio.load_audio, video._audio_file
+    real_read, real_audio_file = audio._read_file, video._audio_file
 
-    def counting_load(src, *a, **k):
-        if isinstance(src, (str, os.PathLike)):
-            decodes.append(os.fspath(src))
-        return real_load(src, *a, **k)
+    def counting_read(src, *a, **k):
+        decodes.append(os.fspath(src))
+        return real_read(src, *a, **k)
 
     def spy_audio_file(src, *a, **k):
         soundtracks.append(src)
         return real_audio_file(src, *a, **k)
 
-    monkeypatch.setattr(audio, "load_audio", counting_load)
+    monkeypatch.setattr(audio, "_read_file", counting_read)
     monkeypatch.setattr(video, "_audio_file", spy_audio_file)
     out = tmp_path / "dance"
     assert cli.main(["generate", path, "--out", str(out), "--stage", "1"]) == 0

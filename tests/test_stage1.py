@@ -6,8 +6,8 @@ from mrdlib.data import aistpp
 from mrdlib.errors import MrdError
 from mrdlib.graph import GraphConfig, MotionGraph
 from mrdlib.graph.stage1 import (Embedder, Stage1Config, beat_embedder, build_graph, load_or_build,
-                           music_windows, random_embedder, random_walk_motion, stage1,
-                           window_bounds)
+                           music_windows, random_embedder, random_walk_motion, stage1)
+from mrdlib.windows import tiling_bounds
 
 LOOSE = GraphConfig(min_joints=12, pos_floor=0.12, vel_floor=1.2)
 WINDOW = 20
@@ -30,16 +30,16 @@ def _features(n_frames, period=15, seed=0):
     return f
 
 
-def test_window_bounds_tile_the_music():
+def test_tiling_bounds_tile_the_music():
     for n in (1, 19, 20, 21, 613):
-        b = window_bounds(n, WINDOW)
+        b = tiling_bounds(n, WINDOW)
         assert b[0, 0] == 0 and b[-1, 1] == n and (b[1:, 0] == b[:-1, 1]).all()
     beats = np.arange(7, 400, 13)
-    b = window_bounds(400, 52, beats, 4)
+    b = tiling_bounds(400, 52, beats, 4)
     assert b[0, 0] == 0 and b[-1, 1] == 400 and (b[1:, 0] == b[:-1, 1]).all()
     assert set(b[1:, 0].tolist()) <= set(beats.tolist())
     with pytest.raises(MrdError, match="at least one"):
-        window_bounds(0, WINDOW)
+        tiling_bounds(0, WINDOW)
 
 
 def test_music_windows_pad_the_short_last_window():

@@ -9,7 +9,8 @@ from hypothesis import given, strategies as st
 
 from mrdlib import audio
 from mrdlib.data.synth import make_song
-from mrdlib.data.windows import WindowSet, paired_windows, window_starts
+from mrdlib.data.windows import WindowSet, paired_windows
+from mrdlib.windows import starts_inside
 from mrdlib.errors import DataError
 
 
@@ -23,8 +24,8 @@ def songs():
 
 
 @given(st.integers(0, 300), st.integers(1, 80), st.integers(1, 80))
-def test_window_starts_cover_what_fits(n, window, stride):
-    s = window_starts(n, window, stride)
+def test_starts_inside_cover_what_fits(n, window, stride):
+    s = starts_inside(n, window, stride)
     assert (s + window <= n).all() and (np.diff(s) == stride).all()
     if len(s):
         assert s[0] == 0 and s[-1] + stride + window > n       # no further window fits
@@ -35,7 +36,7 @@ def test_window_starts_cover_what_fits(n, window, stride):
 def test_windows_are_aligned_pairs(songs):
     ws = paired_windows(songs, window_s=1.0, stride_s=0.5)
     assert ws.window == 28                                   # 30 frames rounded down to a multiple of 4
-    per_item = [len(window_starts(min(len(s.motion), len(audio.music_features(s.audio, s.sr))), 28, 15))
+    per_item = [len(starts_inside(min(len(s.motion), len(audio.music_features(s.audio, s.sr))), 28, 15))
                 for s in songs]
     assert len(ws) == sum(per_item)
     assert ws.motion.shape == (len(ws), 28, 151) and ws.music.shape == (len(ws), 28, 35)

@@ -4,7 +4,6 @@ with its configuration and its safetensors + JSON save format.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from dataclasses import dataclass, field
 
@@ -12,14 +11,12 @@ import torch
 import torch.nn as nn
 
 from ..errors import ModelError
-from ..io_utils import atomic_write_text, load_safetensors, save_safetensors
+from ..model_folder import CONFIG_FILE, WEIGHTS_FILE, read_model_folder, save_model_folder
 from .loss import INIT_LOGIT_SCALE
 from .motion_encoder import MotionEncoder, MotionEncoderConfig
 from .music_encoder import MusicEncoder, MusicEncoderConfig
 from .rvq import RVQConfig
 
-WEIGHTS_FILE = "model.safetensors"
-CONFIG_FILE = "config.json"
 
 
 @dataclass(frozen=True)
@@ -132,24 +129,22 @@ class ContrastiveModel(nn.Module):
     # ---- persistence: safetensors weights + JSON config (+ free-form metadata) ---------------
     def save(self, folder, meta: dict | None = None) -> None:
         """Write ``folder/model.safetensors`` and ``folder/config.json`` (atomically)."""
-        os.makedirs(folder, exist_ok=True)
-        save_safetensors(os.path.join(folder, WEIGHTS_FILE), self.state_dict())
-        atomic_write_text(os.path.join(folder, CONFIG_FILE),
-                          json.dumps({"config": self.config.to_dict(), "meta": meta or {}}, indent=1))
+        save_model_folder(folder, self.state_dict(), {"config": self.config.to_dict(),
+                                                      "meta": meta or {}})
 
     @classmethod
     def load(cls, folder) -> "ContrastiveModel":
         """Inverse of ``save``; raises ModelError for a missing, corrupted or mismatched folder."""
+        state, saved = read_model_folder(folder, "contrastive model")
         wpath, cpath = os.path.join(folder, WEIGHTS_FILE), os.path.join(folder, CONFIG_FILE)
-        for p in (wpath, cpath):
-            if not os.path.exists(p):
-                raise ModelError(f"{p}: expected a saved contrastive model file, found nothing")
+        if not isinstance(saved.get("config"), dict):
+            raise ModelError(f"{cpath}: expected a 'config' object, found "
+                             f"{type(saved.get('config')).__name__}")
         try:
-            saved = json.loads(open(cpath).read())
-        except json.JSONDecodeError as e:
-            raise ModelError(f"{cpath}: could not read the saved model config ({e})") from None
-        state = load_safetensors(wpath)
-        model = cls(ContrastiveConfig.from_dict(saved["config"]))
+            model = cls(ContrastiveConfig.from_dict(saved["config"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ModelError(f"{cpath}: expected a contrastive model config, found an error "
+                             f"({type(e).__name__}: {e})") from None
         try:
             model.load_state_dict(state)
         except RuntimeError as e:

@@ -100,50 +100,66 @@ class MotionRAGDiff:
 
     # ---- persistence --------------------------------------------------------------------------
     def save(self, folder) -> str:
-        """Write every artefact under ``folder`` plus ``manifest.json``; returns the folder.
-        Written into a temporary sibling folder first and renamed, so a failure leaves nothing."""
-        import shutil
-        import tempfile
+        """Write every artefact under ``folder`` plus a signed ``manifest.json``; returns the
+        folder. Written into a temporary sibling ``.NAME.tmp-*`` and swapped in whole, so a
+        failure or a kill leaves the previous folder as it was. Replaces only an empty folder or
+        a model folder holding just what its manifest lists (else ``ModelError``)."""
+        from ..contrastive import model as cmod
+        from ..diffusion import model as dmod
         from ..diffusion.train import save_model
-        from .manifest import write_manifest
+        from ..io_utils import staged_folder
+        from .manifest import check_replaceable, folder_files, profile_settings, write_manifest
         folder = os.path.abspath(os.fspath(folder))
-        parent = os.path.dirname(folder)
+        known = [f"{CONTRASTIVE_DIR}/{cmod.CONFIG_FILE}", f"{CONTRASTIVE_DIR}/{cmod.WEIGHTS_FILE}",
+                 f"{DIFFUSION_DIR}/{dmod.CONFIG_FILE}", f"{DIFFUSION_DIR}/{dmod.MODEL_FILE}",
+                 GRAPH_BASE + ".json", GRAPH_BASE + ".npz"]
         try:
-            os.makedirs(parent, exist_ok=True)
-            tmp = tempfile.mkdtemp(prefix=".tmp-model-", dir=parent)
+            with staged_folder(folder, check=lambda f: check_replaceable(f, known)) as tmp:
+                self.contrastive.save(os.path.join(tmp, CONTRASTIVE_DIR),
+                                      meta=getattr(self.contrastive, "meta", {}))
+                save_model(os.path.join(tmp, DIFFUSION_DIR), self.diffusion)
+                self.graph.save(os.path.join(tmp, GRAPH_BASE))
+                write_manifest(tmp, folder_files(tmp), profile=self.profile.name,
+                               data_fingerprint=self.data_fingerprint,
+                               extra={"profile_settings": profile_settings(self.profile)})
         except OSError as e:
-            raise ModelError(f"{folder}: cannot write the model folder here ({e.strerror})") from None
-        try:
-            self.contrastive.save(os.path.join(tmp, CONTRASTIVE_DIR), meta=getattr(self.contrastive, "meta", {}))
-            save_model(os.path.join(tmp, DIFFUSION_DIR), self.diffusion)
-            self.graph.save(os.path.join(tmp, GRAPH_BASE))
-            files = [os.path.relpath(os.path.join(r, f), tmp) for r, _, fs in os.walk(tmp) for f in fs]
-            write_manifest(tmp, files, profile=self.profile.name,
-                           data_fingerprint=self.data_fingerprint)
-            if os.path.exists(folder):
-                shutil.rmtree(folder)
-            os.replace(tmp, folder)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+            raise ModelError(f"{folder}: cannot write the model folder ({e.strerror})") from None
         return folder
 
     @classmethod
     def load(cls, folder, *, profile=None) -> "MotionRAGDiff":
-        """Inverse of ``save``; refuses a folder whose manifest, checksums or profile do not match."""
+        """Inverse of ``save``; refuses (``ModelError``) a folder whose manifest, signature,
+        checksums or file list do not match, and a ``profile`` (name or ``Profile``) other than
+        the one it was saved with (its name and every setting)."""
         from ..contrastive import ContrastiveModel
+        from ..contrastive import model as cmod
+        from ..diffusion import model as dmod
         from ..diffusion.data import contrastive_music_embedder
         from ..diffusion.train import load_model
         from ..graph import MotionGraph
-        from .manifest import verify_manifest
+        from .manifest import profile_settings, verify_manifest
         folder = os.fspath(folder)
+        required = [f"{CONTRASTIVE_DIR}/{cmod.CONFIG_FILE}",
+                    f"{CONTRASTIVE_DIR}/{cmod.WEIGHTS_FILE}", f"{DIFFUSION_DIR}/{dmod.CONFIG_FILE}",
+                    f"{DIFFUSION_DIR}/{dmod.MODEL_FILE}", GRAPH_BASE + ".json",
+                    GRAPH_BASE + ".npz"]
         m = verify_manifest(folder, profile=None if profile is None else
-                            profiles.current_name(profile))
+                            profiles.current_name(profile), required=required)
+        prof = profile if isinstance(profile, profiles.Profile) else profiles.resolve(m["profile"])
+        saved = m.get("profile_settings")
+        if not isinstance(saved, dict):
+            raise ModelError(f"{folder}: expected the manifest to record 'profile_settings', "
+                             f"found {type(saved).__name__} (save the model again)")
+        now = profile_settings(prof)
+        differ = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
+        if differ:
+            raise ModelError(f"{folder}: saved with other settings of profile {prof.name!r} "
+                             f"(differing: {', '.join(differ)}); pass the Profile it was saved "
+                             f"with as profile=")
         cm = ContrastiveModel.load(os.path.join(folder, CONTRASTIVE_DIR))
         dm = load_model(os.path.join(folder, DIFFUSION_DIR), candidate_encoder=cm.motion_encoder,
                         music_embedder=contrastive_music_embedder(cm))
         graph = MotionGraph.load(os.path.join(folder, GRAPH_BASE))
-        prof = profile if isinstance(profile, profiles.Profile) else profiles.resolve(m["profile"])
         return cls(cm, graph, dm, prof, m["data_fingerprint"])
 
     # ---- generating ---------------------------------------------------------------------------

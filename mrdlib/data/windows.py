@@ -99,10 +99,6 @@ class WindowSet:
                    tuple(str(n) for n in d["names"]), float(d["fps"]), d.get("audio"))
 
 
-#: Training windows fit inside each take (``mrdlib.windows.starts_inside``).
-window_starts = starts_inside
-
-
 def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float = MODEL_FPS, *,
                    with_audio: bool = False, multiple_of: int = 4) -> WindowSet:
     """Cut each item (anything with ``.audio`` (N,) float, ``.sr`` Hz, ``.motion`` a Motion and
@@ -146,7 +142,7 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
         motion = item.motion if item.motion.fps == fps else item.motion.resample(fps)
         vec = motion.to_vector()
         n = min(len(vec), len(feats))
-        for st in window_starts(n, window, stride):
+        for st in starts_inside(n, window, stride):
             out["motion"].append(vec[st:st + window])
             out["music"].append(feats[st:st + window])
             out["beats"].append(beats[st:st + window])

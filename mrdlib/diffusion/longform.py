@@ -13,15 +13,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..windows import slices_of, starts_covering
+from ..windows import starts_covering
 
 from .. import rotations as rot
 from ..motion import CONTACT_SLICE, N_JOINTS, ROT_SLICE
-
-
-#: Long-form windows cover the song; the last may run past its end (``mrdlib.windows``).
-window_starts = starts_covering
-windows_of = slices_of
 
 
 def overlap_constraint(x: torch.Tensor, hop: int) -> torch.Tensor:
@@ -42,7 +37,7 @@ def guidance_ramp(i: int, n_steps: int, weight: float, start: float = 0.0) -> fl
 
 def seam_frames(n_frames: int, window: int) -> np.ndarray:
     """Frames where the long-form output changes source window: both ends of every overlap."""
-    s = window_starts(n_frames, window, window // 2)[1:]
+    s = starts_covering(n_frames, window, window // 2)[1:]
     return np.unique(np.concatenate([s, s + window // 2]).clip(max=n_frames - 1))
 
 
@@ -75,5 +70,5 @@ def stitch(windows: np.ndarray, starts, n_frames: int) -> np.ndarray:
     return out.astype(np.float32)
 
 
-__all__ = ["window_starts", "windows_of", "overlap_constraint", "guidance_ramp", "seam_frames",
+__all__ = ["overlap_constraint", "guidance_ramp", "seam_frames",
            "crossfade_weights", "stitch"]

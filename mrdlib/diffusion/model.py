@@ -17,7 +17,7 @@ import torch
 from torch import nn
 
 from ..errors import ModelError
-from ..io_utils import atomic_write_text, load_safetensors, save_safetensors
+from ..model_folder import CONFIG_FILE, WEIGHTS_FILE, read_model_folder, save_model_folder
 from ..motion import MotionNormalizer
 from .denoiser import Denoiser, DenoiserConfig
 from .fusion import CONDITIONS, FusionConfig, PairwiseFusion
@@ -201,8 +201,7 @@ def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer, 
 
 
 # ---- the model folder: weights (safetensors) + config JSON ----------------------------------
-MODEL_FILE = "model.safetensors"        # EMA weights (what sampling uses)
-CONFIG_FILE = "config.json"
+MODEL_FILE = WEIGHTS_FILE               # EMA weights (what sampling uses)
 
 
 def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
@@ -212,26 +211,21 @@ def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
 
 def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:
     """Weights (safetensors) + config JSON (the DiffusionConfig, the normaliser, ``extra``)."""
-    os.makedirs(out_dir, exist_ok=True)
-    save_safetensors(os.path.join(out_dir, MODEL_FILE), model.state_dict())
-    atomic_write_text(os.path.join(out_dir, CONFIG_FILE), _config_json(model, extra))
+    save_model_folder(out_dir, model.state_dict(), json.loads(_config_json(model, extra)))
 
 
 def load_model(out_dir, *, candidate_encoder=None, music_embedder=None) -> DiffusionModel:
     """Rebuild a DiffusionModel from ``save_model``'s folder (raises ModelError when missing or
     mismatched)."""
+    state, meta = read_model_folder(out_dir, "diffusion checkpoint")
     cfg_path, w_path = os.path.join(out_dir, CONFIG_FILE), os.path.join(out_dir, MODEL_FILE)
-    for p in (cfg_path, w_path):
-        if not os.path.exists(p):
-            raise ModelError(f"{p}: diffusion checkpoint file not found")
     try:
-        meta = json.loads(open(cfg_path).read())
         cfg = DiffusionConfig.from_dict(meta["diffusion"])
         norm = MotionNormalizer.from_state_dict(meta["normalizer"])
-    except (json.JSONDecodeError, KeyError) as e:
-        raise ModelError(f"{cfg_path}: expected a diffusion config JSON, found an error ({e})") from None
+    except (KeyError, TypeError, ValueError) as e:
+        raise ModelError(f"{cfg_path}: expected a diffusion config JSON, found an error "
+                         f"({type(e).__name__}: {e})") from None
     model = DiffusionModel(cfg, norm)
-    state = load_safetensors(w_path)
     missing, unexpected = model.load_state_dict(state, strict=False)
     if missing or unexpected:
         raise ModelError(f"{w_path}: weights do not match the config (missing {missing[:3]}, "

@@ -25,9 +25,9 @@ import torch
 from ..errors import DataError
 from ..motion import MODEL_FPS, MOTION_DIM, ROOT_SLICE, ROT_SLICE, Motion
 from ..audio import SPECTROGRAM_SR
-from ..windows import audio_slices
+from ..windows import audio_slices, slices_of, starts_covering
 from .fusion import CONDITIONS
-from .longform import guidance_ramp, overlap_constraint, stitch, window_starts, windows_of
+from .longform import guidance_ramp, overlap_constraint, stitch
 from .sample import Conditioning, ddim_timesteps, guided_x0, sample_loop
 
 #: Width of the moving average that defines the root's slow drift (seconds).
@@ -160,14 +160,21 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     T, W = len(music), model.cfg.window
     H = W // 2
     beats = beats_from_music(music) if beats is None else np.asarray(beats, np.float32)
-    starts = window_starts(T, W, H)
+    starts = starts_covering(T, W, H)
     n = len(starts)
-    mus_w, beat_w = windows_of(music, starts, W), windows_of(beats, starts, W)
+    mus_w, beat_w = slices_of(music, starts, W), slices_of(beats, starts, W)
     emb_w = None
-    if model.music_embedder is not None:
-        aud_w = None if audio is None else audio_slices(audio, starts, W, SPECTROGRAM_SR)
-        emb_w = np.asarray(model.music_embedder(mus_w, aud_w), np.float32)
-    cand_w = None if candidates is None else windows_of(candidates, starts, W).transpose(0, 2, 1, 3)
+    embed = model.music_embedder          # (n, W, 35) [, (n, S) audio] -> (n, E)
+    if embed is not None:
+        if getattr(embed, "reads_audio", False):
+            if audio is None:
+                raise DataError("refine: the music embedding comes from a spectrogram encoder; "
+                                "pass audio= (16 kHz samples aligned with the features)")
+            emb_w = embed(mus_w, audio_slices(audio, starts, W, SPECTROGRAM_SR))
+        else:
+            emb_w = embed(mus_w)
+        emb_w = np.asarray(emb_w, np.float32)
+    cand_w = None if candidates is None else slices_of(candidates, starts, W).transpose(0, 2, 1, 3)
     start_w = None
     drift = None
     if motion_mg is not None and use_retrieval:
@@ -175,7 +182,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
         drift = root_drift(mg_vec) - _root_centre(model)              # (T, 2)
         mg_vec[:, _ROOT_XZ] -= drift.astype(np.float32)               # the drift-free frame
         if strength < 1.0:
-            start_w = model.normalizer.transform(torch.as_tensor(windows_of(mg_vec, starts, W)))
+            start_w = model.normalizer.transform(torch.as_tensor(slices_of(mg_vec, starts, W)))
     gen = torch.Generator().manual_seed(seed + 1)
     from ..progress import track
     chunks, a = [], 0

@@ -58,16 +58,6 @@ def heading_normalised_features(motion: Motion) -> tuple[np.ndarray, np.ndarray]
     return pos, vel
 
 
-def fixed_windows(n_frames: int, clip_len: int, stride: int | None = None) -> np.ndarray:
-    """(M, 2) clips of ``clip_len`` frames every ``stride`` (default clip_len) inside a take of
-    ``n_frames``; a shorter tail is dropped (``mrdlib.windows.bounds_inside``)."""
-    return bounds_inside(n_frames, clip_len, stride)
-
-
-#: Clips from one beat to the ``beats_per_clip``-th beat after it (``mrdlib.windows``).
-beat_windows = beat_bounds
-
-
 @dataclass
 class ClipBank:
     """Clips of a motion database with the arrays Algorithm 1 and the search read (see module doc).
@@ -119,10 +109,10 @@ class ClipBank:
             m = m if m.fps == fps else m.resample(fps)
             takes.append(m)
             if beats is None:
-                w = fixed_windows(len(m), clip_len, stride)
+                w = bounds_inside(len(m), clip_len, stride)
             else:
                 bf = np.rint(np.asarray(beats[i], dtype=np.float64) * fps)
-                w = beat_windows(bf, len(m), beats_per_clip)
+                w = beat_bounds(bf, len(m), beats_per_clip)
             rows.append(np.column_stack([np.full(len(w), i), w]))
         table = np.concatenate(rows).astype(np.int64) if rows else np.zeros((0, 3), np.int64)
         if len(table) == 0:

@@ -60,14 +60,10 @@ class MusicWindows:
         return self.bounds[:, 1] - self.bounds[:, 0]
 
 
-#: The music windows of stage 1 tile the song exactly (``mrdlib.windows.tiling_bounds``).
-window_bounds = tiling_bounds
-
-
 def music_windows(features, window: int, *, embed_len: int | None = None,
                   beats_per_window: int | None = None, audio=None,
                   sr: int | None = None) -> MusicWindows:
-    """Cut (T, F) 30 fps music features into windows of ``window`` frames (``window_bounds``;
+    """Cut (T, F) 30 fps music features into windows of ``window`` frames (``mrdlib.windows.tiling_bounds``;
     beat-aligned when ``beats_per_window`` is given, from the features' beat column). Each
     window's features go to exactly ``embed_len`` frames (default ``window``), the length the
     embedder expects: a short last window is edge-padded to ``window`` first; other lengths are
@@ -77,7 +73,7 @@ def music_windows(features, window: int, *, embed_len: int | None = None,
     beat_frames = None
     if beats_per_window is not None:
         beat_frames = np.flatnonzero(feats[:, BEAT_COLUMN] > 0.5)
-    bounds = window_bounds(len(feats), window, beat_frames, beats_per_window or 4)
+    bounds = tiling_bounds(len(feats), window, beat_frames, beats_per_window or 4)
     out = np.zeros((len(bounds), embed_len, feats.shape[1]), np.float32)
     for k, (s, e) in enumerate(bounds):
         seg = feats[s:e]
@@ -376,6 +372,6 @@ def random_walk_motion(graph: MotionGraph, n_frames: int, seed: int = 0,
                        config: SmoothingConfig | None = None) -> Motion:
     """The baseline: a uniform random walk on the graph, stitched the same way, ``n_frames`` long."""
     from .search import random_walk
-    windows = window_bounds(n_frames, graph.bank.clip_len)
+    windows = tiling_bounds(n_frames, graph.bank.clip_len)
     path = random_walk(graph.edges, len(graph), len(windows), seed)
     return assemble(graph, path, windows, config).motion

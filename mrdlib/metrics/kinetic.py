@@ -94,7 +94,7 @@ def kinetic_features(joints, fps: float = 60, protocol: str = "bailando") -> np.
          (the published protocols fix dt = 1/60 s whatever the rate), checked always.
     Returns (3 J,) float64 ``[KE_h(0), KE_v(0), EE(0), KE_h(1), ...]``; zero start applied inside.
     """
-    pass
+    check_positive("kinetic_features fps", fps, "a positive, finite frame rate")
     proto = get_protocol(protocol)
     P = zero_start(as_joints(joints, "joints", min_frames=2), proto)
     dt = proto.kinetic_step(fps)

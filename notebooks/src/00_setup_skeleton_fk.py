@@ -300,7 +300,7 @@ check_exercise(my_forward_kinematics)
 # - FK composes rotations down the tree, $R_i = R_{\text{par}(i)} L_i$, and places each joint at
 #   $p_i = R_{\text{par}(i)} o_i + p_{\text{par}(i)}$; rotations keep bone lengths.
 # - Real AIST++ takes are 60 fps axis-angle poses plus a scaled root translation; `mrdlib.render`
-#   draws them offscreen through pyrender (or matplotlib), `mrdlib.widgets` scrubs them.
+#   draws them offscreen through pyrender (or matplotlib), `mrdlib.render.widgets` scrubs them.
 # - Models read EDGE's 151-D vector: 4 foot contacts, 3 root coordinates, 24 x 6D rotations.
 #
 # ## What's next

@@ -44,7 +44,8 @@ from mrdlib.course import zoo
 from mrdlib.data import synth
 from mrdlib.diffusion import (CONDITIONS, condition_attention_matrix, diffusion_loss, generate,
                               loss_contact, loss_pos, loss_simple, loss_vel, refine, sample_loop)
-from mrdlib.diffusion.longform import seam_frames, window_starts
+from mrdlib.diffusion.longform import seam_frames
+from mrdlib.windows import starts_covering
 from mrdlib.diffusion.losses import joints_from_vector
 from mrdlib.diffusion.refine import beats_from_music, condition_pair
 from mrdlib.diffusion.sample import ddim_timesteps, guided_x0
@@ -163,7 +164,7 @@ graph = build_graph(list(train_items), emb)
 s1 = stage1(feats, graph, emb)
 cands = s1.candidate_motion(graph)
 W = cfg.window
-starts = window_starts(len(feats), W, W)[:-1]
+starts = starts_covering(len(feats), W, W)[:-1]
 win = lambda a: torch.as_tensor(np.stack([a[s:s + W] for s in starts]))  # noqa: E731
 
 conds = {"music": win(feats), "beats": win(beats_from_music(feats)),
@@ -244,7 +245,7 @@ with torch.no_grad():
 # network spends its few steps on what the filter cannot know (compare the two error columns).
 # EDGE (the `paper` profile) does not precondition. The tiny model is still far from EDGE's days
 # of GPU training: sampled from pure noise its dances are poor, which is why the course runs
-# stage 2 as a light SDEdit refinement of `motion_mg` (`mrdlib.pipeline.REFINE_SETTINGS`).
+# stage 2 as a light SDEdit refinement of `motion_mg` (`mrdlib.profiles.Profile.tiny().refine`).
 
 # %% [markdown]
 # ## 6. The reverse process and guidance

@@ -158,7 +158,7 @@ print("Div of the corners of a unit square:", round(metrics.diversity([[0, 0], [
 #   \qquad \sigma = 0.05 \text{ s (3 frames at 60 fps)}.$$
 #
 # We need music, so from here on we use the synthetic dance world (notebook 01), where music and
-# dance share tempo and beat phase. We take the course's own world (`mrdlib.pipeline.course_world`:
+# dance share tempo and beat phase. We take the course's own world (`mrdlib.course.pipeline.course_world`:
 # 48 songs of 10 s, two dancers each, 30 fps), whose test songs the course models never saw, so
 # that stage 1 and stage 2 can join the table below.
 
@@ -316,7 +316,7 @@ print(len(pool), "dances in the pool;", len(gt), "test dances of", len({s.latent
 # %% [markdown]
 # The methods join the table: a **random walk** on the pruned motion graph (stitched like stage 1),
 # **Stage 1** (`motion_mg`), **Stage 2** (`motion_diff`, the course setting of
-# `mrdlib.pipeline.REFINE_SETTINGS`) and the **diffusion-only** baseline (the same denoiser
+# `mrdlib.profiles.Profile.tiny().refine`) and the **diffusion-only** baseline (the same denoiser
 # trained with the same budget but without the retrieved candidates, sampled from noise): the
 # comparison the paper makes against EDGE. Each dances every test song once.
 

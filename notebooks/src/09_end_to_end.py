@@ -48,7 +48,7 @@ from IPython.display import HTML, display
 import mrdlib
 from mrdlib import audio, export, render
 from mrdlib.data import aistpp, synth
-from mrdlib.diffusion.longform import window_starts
+from mrdlib.windows import starts_covering
 from mrdlib.errors import ModelError
 from mrdlib.course.evaluation import evaluate_pipeline
 from mrdlib.metrics import beat_align_score, joint_speed, music_beats, pfc
@@ -161,7 +161,7 @@ print(f"{gen.duration:.1f} s of music -> {len(gen.motion)} frames at {gen.motion
       f"(motion_mg: {len(gen.motion_mg)} frames)")
 print(f"stage 1: {len(res.path)} windows on the graph, {len(np.unique(res.path))} distinct clips, "
       f"candidates {res.candidates.shape}")
-print(f"stage 2: {len(window_starts(len(gen.motion), cfg.window, cfg.window // 2))} diffusion windows "
+print(f"stage 2: {len(starts_covering(len(gen.motion), cfg.window, cfg.window // 2))} diffusion windows "
       f"of {cfg.window} frames")
 runs = [pipe.generate(song[: 20 * SR], SR, stage=2, seed=s).motion.to_vector() for s in (0, 0, 1)]
 print("20 s twice with seed 0, same dance:", bool(np.array_equal(runs[0], runs[1])),
