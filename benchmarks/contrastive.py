@@ -37,9 +37,14 @@ def main(argv=None) -> int:
     os.environ["MRD_CACHE"] = tempfile.mkdtemp(prefix="mrd-bench-contrastive-")
 
     from mrdlib import profiles
+    from mrdlib.contrastive import (
+        ContrastiveConfig,
+        diagonal_score,
+        retrieval_metrics,
+        similarity_matrix,
+        train_contrastive,
+    )
     from mrdlib.course import zoo
-    from mrdlib.contrastive import (ContrastiveConfig, diagonal_score, retrieval_metrics,
-                                    similarity_matrix, train_contrastive)
     from mrdlib.io_utils import atomic_write_text
 
     config = profiles.config_for(ContrastiveConfig, args.profile)
@@ -76,8 +81,8 @@ def main(argv=None) -> int:
     }
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     atomic_write_text(args.out, json.dumps(figures, indent=1) + "\n")
-    print(json.dumps({k: v for k, v in figures.items() if k not in ("machine", "val_recall_at_1_curve")},
-                     indent=1))
+    print(json.dumps({k: v for k, v in figures.items()
+                      if k not in ("machine", "val_recall_at_1_curve")}, indent=1))
     print(f"wrote {args.out}")
     return 0
 

@@ -5,21 +5,22 @@ stage 1, stage 2 and the diffusion-only baseline on held-out synthetic songs.
 
 Figures (all measured here, one torch thread):
 
-- ``train_seconds``: the tiny zoo model's training (data preparation + ``Profile.tiny().diffusion_train``
-  steps), what notebook 07 pays on a clean machine; ``train_seconds_bench``: each benchmark model
-  (``BENCH_STEPS`` steps, the same budget for the retrieval model and the baseline).
+- ``train_seconds``: the tiny zoo model's training (data preparation +
+  ``Profile.tiny().diffusion_train`` steps), what notebook 07 pays on a clean machine;
+  ``train_seconds_bench``: each benchmark model (``BENCH_STEPS`` steps, the same budget for the
+  retrieval model and the baseline).
 - ``refine_seconds_60s``: ``refine`` of a 60-s synthetic song (stage-1 output given; music
   features, stage 1 and candidate fitting done before the clock starts), tiny sizes, CPU.
 - ``seam_ratio``: the graph issue's measure (``mrdlib.smoothing.seam_roughness``: joint velocity
   change at seams over the 99th percentile inside) on the long-form output, seams at both ends of
   every crossfaded window overlap; ``seam_ratio_stage1``: stage 1's own seams on the same songs.
-- On the test split (graph built on the train split), PROTOCOL.md metrics against the ground-truth
-  pool of all synthetic dances (bailando protocol, 30 fps output upsampled to 60 for FID):
-  ``fid_k_*``, ``fid_g_*``, ``bas_*``, ``pfc_*`` for ``stage1``, ``stage2`` (retrieval as
-  condition, pure-noise start, the paper's setting), ``stage2_sdedit`` (retrieval also as a
-  partially noised start: the course's setting ``SDEDIT``), ``diffusion_only`` (same model and
-  budget, candidates dropped in training and inference), ``ground_truth``. Every diffusion row
-  gets the same temporal low-pass (``SMOOTH``).
+- On the test split (graph built on the train split), the evaluation protocol's metrics
+  (mrdlib.metrics) against the ground-truth pool of all synthetic dances (bailando protocol,
+  30 fps output upsampled to 60 for FID): ``fid_k_*``, ``fid_g_*``, ``bas_*``, ``pfc_*`` for
+  ``stage1``, ``stage2`` (retrieval as condition, pure-noise start, the paper's setting),
+  ``stage2_sdedit`` (retrieval also as a partially noised start: the course's setting
+  ``SDEDIT``), ``diffusion_only`` (same model and budget, candidates dropped in training and
+  inference), ``ground_truth``. Every diffusion row gets the same temporal low-pass (``SMOOTH``).
 """
 from __future__ import annotations
 
@@ -64,24 +65,26 @@ def main() -> int:
     torch.set_num_threads(1)
     from mrdlib import audio
     from mrdlib.course import zoo
+    from mrdlib.course.zoo import diffusion
     from mrdlib.data import synth
     from mrdlib.diffusion import refine
-    from mrdlib.course.zoo import diffusion
-    from mrdlib.metrics import pfc, quality_metrics
     from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness
     from mrdlib.graph.stage1 import Embedder, build_graph, stage1
+    from mrdlib.metrics import pfc, quality_metrics
 
     figures = {"load_average_at_start": list(os.getloadavg()), "bench_steps": BENCH_STEPS,
                "sdedit_strength": SDEDIT_STRENGTH}
     from mrdlib.contrastive import ContrastiveConfig
     # the tiny contrastive model trained on one thread (faster on the shared 2-core machine)
-    cm = zoo.contrastive("tiny", config=ContrastiveConfig.tiny().replace(train={"threads": 1}), progress=False)
+    cm = zoo.contrastive("tiny", config=ContrastiveConfig.tiny().replace(train={"threads": 1}),
+                         progress=False)
     tiny = diffusion("tiny", progress=False, contrastive_model=cm)
     figures["train_seconds"] = tiny.meta.get("train_seconds")
     figures["train_steps_tiny"] = len(tiny.meta.get("history", []))
     t0 = time.perf_counter()
     model = diffusion("tiny", steps=BENCH_STEPS, progress=False, contrastive_model=cm)
-    base = diffusion("tiny", steps=BENCH_STEPS, retrieval=False, progress=False, contrastive_model=cm)
+    base = diffusion("tiny", steps=BENCH_STEPS, retrieval=False, progress=False,
+                     contrastive_model=cm)
     figures["train_seconds_bench"] = {"retrieval": model.meta.get("train_seconds"),
                                       "diffusion_only": base.meta.get("train_seconds")}
     figures["final_loss_bench"] = {
@@ -108,7 +111,8 @@ def main() -> int:
     seam_s1 = [seam_roughness(s1.motion_mg.joints(), s1.stitch.seams, blend).ratio_mean]
 
     # -- held-out songs ----------------------------------------------------------------------------
-    runs = {"stage1": [], "stage2": [], "stage2_sdedit": [], "diffusion_only": [], "ground_truth": []}
+    runs = {"stage1": [], "stage2": [], "stage2_sdedit": [], "diffusion_only": [],
+            "ground_truth": []}
     bas = {k: [] for k in runs}
     dist_to_mg = {"stage2": [], "stage2_sdedit": [], "diffusion_only": []}
     t_songs = time.perf_counter()
@@ -116,16 +120,19 @@ def main() -> int:
         f = audio.music_features(it.audio, it.sr)
         r1 = stage1(f, graph, emb)
         c = r1.candidate_motion(graph)
-        outs = {"stage1": r1.motion_mg, "ground_truth": it.motion.crop(0, min(len(it.motion), len(f))),
+        outs = {"stage1": r1.motion_mg,
+                "ground_truth": it.motion.crop(0, min(len(it.motion), len(f))),
                 "stage2": refine(r1.motion_mg, f, c, model, seed=SEED + i, **SMOOTH),
-                "stage2_sdedit": refine(r1.motion_mg, f, c, model, seed=SEED + i, **SDEDIT, **SMOOTH),
-                "diffusion_only": refine(r1.motion_mg, f, None, base, seed=SEED + i, use_retrieval=False,
-                                         **SMOOTH)}
+                "stage2_sdedit": refine(r1.motion_mg, f, c, model, seed=SEED + i, **SDEDIT,
+                                        **SMOOTH),
+                "diffusion_only": refine(r1.motion_mg, f, None, base, seed=SEED + i,
+                                         use_retrieval=False, **SMOOTH)}
         for k, mo in outs.items():
             runs[k].append(mo.joints())
             bas[k].append(_bas(mo, f))
         for k in dist_to_mg:
-            dist_to_mg[k].append(float(np.linalg.norm(outs[k].joints() - r1.motion_mg.joints(), axis=-1).mean()))
+            dist_to_mg[k].append(float(np.linalg.norm(outs[k].joints() - r1.motion_mg.joints(),
+                                                      axis=-1).mean()))
         seam_s2.append(seam_roughness(outs["stage2"].joints(), _seams(len(f), W), blend).ratio_mean)
         seam_s1.append(seam_roughness(r1.motion_mg.joints(), r1.stitch.seams, blend).ratio_mean)
     figures["eval_seconds"] = time.perf_counter() - t_songs
@@ -154,7 +161,10 @@ def main() -> int:
 
 
 def _upsample(joints: np.ndarray) -> np.ndarray:
-    """30 -> 60 fps by linear interpolation of joint positions (PROTOCOL.md: upsample first)."""
+    """30 -> 60 fps by linear interpolation of joint positions.
+
+    The evaluation protocol upsamples first.
+    """
     T = len(joints)
     t = np.arange(2 * T - 1) / 2
     i0 = np.floor(t).astype(int)

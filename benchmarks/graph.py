@@ -77,6 +77,7 @@ def bench_build(motions) -> dict:
 
 def bench_stubs(window: int) -> dict:
     import glob
+
     from mrdlib.data import aistpp
     from mrdlib.graph import ClipBank, GraphConfig, MotionGraph
     root = os.path.join(os.path.dirname(HERE), "data_stubs", "aistpp", "motions")
@@ -99,8 +100,8 @@ def bench_stubs(window: int) -> dict:
 
 
 def bas_of(motion, feats) -> float:
-    from mrdlib.metrics import beat_align_score
     from mrdlib.graph.stage1 import BEAT_COLUMN
+    from mrdlib.metrics import beat_align_score
     beats = np.flatnonzero(feats[:, BEAT_COLUMN] > 0.5) / 30.0
     return float(beat_align_score(motion.joints(), beats, 30))
 
@@ -110,12 +111,14 @@ def _embedder():
     would dominate the benchmark), else the untrained rhythm baseline ``beat_embedder``.
     ``MRD_BENCH_EMBEDDER=contrastive`` forces the model (training it if needed)."""
     import glob
+
     from mrdlib.course import zoo
     from mrdlib.graph.stage1 import Embedder, beat_embedder
     want = os.environ.get("MRD_BENCH_EMBEDDER", "auto")
     cached = glob.glob(str(zoo.cache_dir() / "models" / "contrastive-tiny-*"))
     if want == "contrastive" or (want == "auto" and cached):
-        return Embedder.from_contrastive(zoo.contrastive("tiny", progress=False)), "contrastive (zoo, tiny)"
+        return (Embedder.from_contrastive(zoo.contrastive("tiny", progress=False)),
+                "contrastive (zoo, tiny)")
     return beat_embedder(60), "beats (untrained rhythm baseline; contrastive model not cached)"
 
 
@@ -125,15 +128,22 @@ def main() -> int:
     from mrdlib import audio
     from mrdlib.data import synth
     from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness
-    from mrdlib.graph.stage1 import (BEAT_COLUMN, Stage1Config, beat_embedder, build_graph,
-                               random_walk_motion, stage1)
+    from mrdlib.graph.stage1 import (
+        BEAT_COLUMN,
+        Stage1Config,
+        beat_embedder,
+        build_graph,
+        random_walk_motion,
+        stage1,
+    )
 
     figures = {"load_average_at_start": list(os.getloadavg())}
     t = time.perf_counter()
     ds = synth.make_dataset(24, 24.0, 0)
     print(f"synthetic world: {len(ds)} takes in {time.perf_counter() - t:.0f} s", flush=True)
     figures.update(bench_build([it.motion for it in ds]))
-    print("build:", {k: round(v, 3) for k, v in figures.items() if isinstance(v, float)}, flush=True)
+    print("build:", {k: round(v, 3) for k, v in figures.items() if isinstance(v, float)},
+          flush=True)
 
     emb, figures["embedder"] = _embedder()
     figures.update(bench_stubs(emb.window))
@@ -155,7 +165,8 @@ def main() -> int:
     figures["seam_ratio"] = seam_roughness(joints, res.stitch.seams, blend).ratio_mean
     from mrdlib.graph.stage1 import assemble
     before = assemble(graph, res.path, res.windows, SmoothingConfig(method="none"))
-    figures["seam_ratio_before"] = seam_roughness(before.motion.joints(), before.seams, blend).ratio_mean
+    figures["seam_ratio_before"] = seam_roughness(before.motion.joints(), before.seams,
+                                                  blend).ratio_mean
     figures["n_seams_10min"] = int(len(res.stitch.seams))
     beam, t_beam = _timed(stage1, feats, graph, emb, config=Stage1Config(search="beam"))
     figures["stage1_seconds_10min_beam"] = t_beam
@@ -171,11 +182,13 @@ def main() -> int:
         s1.append(bas_of(stage1(f, graph, emb).motion_mg, f))
         s1_aligned.append(bas_of(stage1(f, aligned_graph, emb).motion_mg, f))
         s1_beat.append(bas_of(stage1(f, beat_graph, beat_embedder(emb.window)).motion_mg, f))
-        rw.append(np.mean([bas_of(random_walk_motion(graph, len(f), seed), f) for seed in range(5)]))
+        rw.append(np.mean([bas_of(random_walk_motion(graph, len(f), seed), f)
+                           for seed in range(5)]))
         gt.append(bas_of(it.motion, f))
     figures.update(bas_stage1=float(np.mean(s1)), bas_random_walk=float(np.mean(rw)),
                    bas_stage1_beat_aligned=float(np.mean(s1_aligned)),
-                   bas_ground_truth=float(np.mean(gt)), bas_stage1_beat_embedder=float(np.mean(s1_beat)),
+                   bas_ground_truth=float(np.mean(gt)),
+                   bas_stage1_beat_embedder=float(np.mean(s1_beat)),
                    bas_n_songs=len(s1), bas_variant="bailando")
     figures["load_average_at_end"] = list(os.getloadavg())
     path = write_result("graph", figures)

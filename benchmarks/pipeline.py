@@ -79,8 +79,9 @@ def worker(wav: str, out_json: str) -> None:
     t2 = time.perf_counter()
     g2 = pipe.generate(wav, stage=2, seed=0, progress=False)
     t3 = time.perf_counter()
-    figures = {"fit_seconds_cached": t1 - t0, "warmup": t1b - t1, "stage1": t2 - t1b, "stage2": t3 - t2,
-               "music_seconds": g2.duration, "frames": len(g2.motion), "frames_stage1": len(g1.motion),
+    figures = {"fit_seconds_cached": t1 - t0, "warmup": t1b - t1, "stage1": t2 - t1b,
+               "stage2": t3 - t2, "music_seconds": g2.duration, "frames": len(g2.motion),
+               "frames_stage1": len(g1.motion),
                "ru_maxrss_self": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                "torch_threads": torch.get_num_threads()}
     with open(out_json, "w") as fh:
@@ -91,7 +92,8 @@ def run_worker(wav: str, work: str) -> tuple[dict, float]:
     """(the worker's figures, the child's peak RSS in GB from RUSAGE_CHILDREN)."""
     out = os.path.join(work, "worker.json")
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", wav, out], check=True, cwd=ROOT)
+    subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", wav, out], check=True,
+                   cwd=ROOT)
     after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if after <= before:      # an earlier child was bigger: fall back to the worker's own report
         after = None
@@ -106,15 +108,16 @@ def demo_seconds(work: str) -> tuple[float, float | None]:
     out = os.path.join(work, "demo")
     env = dict(os.environ, MRD_PROGRESS="0")
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "mrdlib", "demo", "--out", out], check=True, cwd=ROOT,
-                          env=env, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.run([sys.executable, "-m", "mrdlib", "demo", "--out", out], check=True,
+                          cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     ready = re.search(r"models ready \((\d+) s\)", proc.stdout)
     return wall, float(ready[1]) if ready else None
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="a 60 s song, no demo (smoke run)")
     p.add_argument("--worker", nargs=2, metavar=("WAV", "OUT_JSON"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)

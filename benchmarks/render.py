@@ -27,7 +27,6 @@ import sys
 import tempfile
 import time
 
-
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
@@ -44,8 +43,8 @@ FPS = 30
 
 def real_dance(seconds: float) -> Motion:
     """A real AIST++ dance at 30 fps, repeated to ``seconds`` (the longest file is 32 s)."""
-    files = sorted(glob.glob(os.path.join(ROOT, "data_stubs", "aistpp_real", "motions", "*.pkl"))) or \
-        sorted(glob.glob("/work/shared/data/aistpp_real/motions/*.pkl"))
+    files = (sorted(glob.glob(os.path.join(ROOT, "data_stubs", "aistpp_real", "motions", "*.pkl")))
+             or sorted(glob.glob("/work/shared/data/aistpp_real/motions/*.pkl")))
     m = max((aistpp.load_motion(f) for f in files), key=len).resample(FPS)
     n = int(seconds * FPS)
     reps = -(-n // len(m))
@@ -71,12 +70,14 @@ def fps_matplotlib(frames: int) -> float:
             "t = time.perf_counter(); render.render_frames(m, 320, 240, progress=False)\n"
             "print(len(m) / (time.perf_counter() - t))\n") % (ROOT, HERE, frames / FPS)
     env = dict(os.environ, MRD_RENDER_BACKEND="matplotlib")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
 def minute_of_video(seconds: float) -> tuple:
-    """(render + encode seconds, encode seconds) for ``seconds`` of dance with music, scaled to 60 s."""
+    """(render + encode seconds, encode seconds) for ``seconds`` of dance with music, scaled to
+    60 s."""
     from mrdlib.audio import click_track
 
     m = real_dance(seconds)

@@ -21,8 +21,8 @@ Writes ``benchmarks/results/synth_world.json``:
   standardised on train), trained on the train songs of ``make_dataset`` and scored on its val +
   test songs (held out by song);
 - ``speed_ratio_vs_aistpp``: mean joint speed (m/s, 60 fps) of synthetic dances over that of the
-  4 real AIST++ sequences in ../shared/data/aistpp_real, with both means, their spread across
-  sequences and the foot contact ratios (EDGE's 0.3 m/s threshold, 30 fps);
+  4 real AIST++ sequences (``REAL``, a reference copy beside the repository), with both means,
+  their spread across sequences and the foot contact ratios (EDGE's 0.3 m/s threshold, 30 fps);
 - ``seconds_10min``: wall time to generate a 10-minute song and its 30 fps dance.
 """
 from __future__ import annotations
@@ -66,7 +66,8 @@ def stub_songs():
     out = []
     for music, m in sorted(lat["music"].items()):
         seqs = [n for n in sorted(lat["sequences"]) if aistpp.music_id(n) == music]
-        motions = [aistpp.load_motion(os.path.join(STUBS, "aistpp", "motions", n + ".pkl")) for n in seqs]
+        motions = [aistpp.load_motion(os.path.join(STUBS, "aistpp", "motions", n + ".pkl"))
+                   for n in seqs]
         out.append((os.path.join(STUBS, "aistpp", "wav", music + ".wav"), m["tempo_bpm"],
                     [(mo, np.asarray(m["beat_times"])) for mo in motions]))
     fd = json.load(open(os.path.join(STUBS, "finedance", "synth_latents.json")))["tracks"]
@@ -134,12 +135,14 @@ def real_motions():
     for f in sorted(glob.glob(os.path.join(REAL, "*.pkl"))):
         with open(f, "rb") as fh:
             d = pickle.load(fh)
-        out.append(Motion(d["smpl_poses"].reshape(-1, 24, 3), d["smpl_trans"] / d["smpl_scaling"], 60))
+        out.append(Motion(d["smpl_poses"].reshape(-1, 24, 3), d["smpl_trans"] / d["smpl_scaling"],
+                          60))
     return out
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="fewer songs (a smoke run)")
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore")
@@ -210,7 +213,8 @@ def main(argv=None) -> int:
 
     # realism against real AIST++
     real = real_motions()
-    syn = [synth.make_song(synth.STYLES[i % len(synth.STYLES)], 12.0, 2000 + i, fps=60, sr=8000).motion
+    syn = [synth.make_song(synth.STYLES[i % len(synth.STYLES)], 12.0, 2000 + i, fps=60,
+                           sr=8000).motion
            for i in range(16 if not args.quick else 4)]
     rs, ss = [mean_speed(m) for m in real], [mean_speed(m) for m in syn]
     fig["speed_real_mps"] = float(np.mean(rs))

@@ -5,8 +5,8 @@ beats; like EDGE, its baseline features are 35 numbers per frame at the motion's
 
     [ onset envelope (1) | MFCC (20) | chroma CENS (12) | onset peaks (1) | beats (1) ]
 
-(the last two one-hot), computed with librosa at ``FEATURE_SR = 30 * 512 = 15360`` Hz and hop 512 so that one STFT hop is
-exactly one motion frame (settings from EDGE's ``baseline_features.py``, ALGORITHMS.md section 4;
+(the last two one-hot), computed with librosa at ``FEATURE_SR = 30 * 512 = 15360`` Hz and hop 512
+so that one STFT hop is exactly one motion frame (the settings of EDGE's ``baseline_features.py``;
 the code here is our own). Beats come from librosa's dynamic-programming beat tracker (Ellis 2007)
 run on the onset envelope with tightness 100.
 

@@ -14,8 +14,8 @@ scipy's ``"ZXY"``), the common choice for y-up bodies.
 EDGE (Tseng et al., CVPR 2023) works z-up: its dataset code rotates AIST++'s y-up data by +90
 degrees about x, ``(x, y, z) -> (x, -z, y)``, applied to the root rotation and position. Its
 output pickles hold ``smpl_poses`` (T, 72), ``smpl_trans`` (T, 3) and ``full_pose`` (T, 24, 3)
-joint positions, all in that z-up frame, at 30 fps. We convert at export and import only
-(DESIGN.md section 3).
+joint positions, all in that z-up frame, at 30 fps. We convert at export and import only: the
+rest of the library works y-up, as AIST++ does.
 """
 from __future__ import annotations
 
@@ -112,7 +112,8 @@ def write_bvh(path, motion: Motion, *, scale: float = 1.0) -> str:
     """Write ``motion`` as a BVH file for the SMPL 24 hierarchy (atomic). Returns ``path``."""
     path = os.fspath(path)
     if not path.lower().endswith(".bvh"):
-        raise DataError(f"{path}: expected a .bvh file name, found {os.path.splitext(path)[1] or 'no extension'}")
+        raise DataError(f"{path}: expected a .bvh file name, "
+                        f"found {os.path.splitext(path)[1] or 'no extension'}")
     atomic_write_bytes(path, bvh_text(motion, scale=scale).encode("ascii"))
     return path
 

@@ -54,7 +54,8 @@ class Motion:
             raise DataError(f"Motion.rotations: expected (T, {N_JOINTS}, 3) axis-angle, "
                             f"found shape {self.rotations.shape}")
         if self.root.shape != (len(self.rotations), 3):
-            raise DataError(f"Motion.root: expected ({len(self.rotations)}, 3), found {self.root.shape}")
+            raise DataError(f"Motion.root: expected ({len(self.rotations)}, 3), "
+                            f"found {self.root.shape}")
         check_positive("Motion.fps", self.fps, "a positive, finite frame rate")
         if not isinstance(self.meta, dict):
             raise DataError(f"Motion.meta: expected a dict, found {describe(self.meta)}")
@@ -120,7 +121,8 @@ class Motion:
             _check_index("Motion.crop stop", stop)
         stop = len(self) if stop is None else stop
         if not (0 <= start < stop <= len(self)):
-            raise DataError(f"crop: expected 0 <= start < stop <= {len(self)}, found {start}, {stop}")
+            raise DataError(f"crop: expected 0 <= start < stop <= {len(self)}, "
+                            f"found {start}, {stop}")
         return Motion(self.rotations[start:stop], self.root[start:stop], self.fps, dict(self.meta))
 
     def resample(self, fps: float) -> "Motion":
@@ -154,7 +156,8 @@ class Motion:
         return self.copy(root=root)
 
     def mirror(self) -> "Motion":
-        """Left-right mirror (reflect x): swap partner joints, axis-angle (x, y, z) -> (x, -y, -z)."""
+        """Left-right mirror (reflect x): swap partner joints, axis-angle (x, y, z) -> (x, -y, -z).
+        Any number of frames, 0 included."""
         r = self.rotations[:, list(MIRROR)] * np.array([1.0, -1.0, -1.0])
         root = self.root * np.array([-1.0, 1.0, 1.0])
         return self.copy(rotations=r, root=root)
@@ -205,7 +208,8 @@ class MotionNormalizer:
         self.eps = eps
 
     def fit(self, vectors) -> "MotionNormalizer":
-        v = np.concatenate([np.asarray(x, np.float64).reshape(-1, MOTION_DIM) for x in _as_list(vectors)])
+        v = np.concatenate([np.asarray(x, np.float64).reshape(-1, MOTION_DIM)
+                            for x in _as_list(vectors)])
         if len(v) == 0:
             raise DataError("MotionNormalizer.fit: expected at least one frame, found none")
         check_finite("MotionNormalizer.fit vectors", v)
@@ -240,7 +244,8 @@ class MotionNormalizer:
         n.min_ = np.asarray(state["min"], np.float32)
         n.max_ = np.asarray(state["max"], np.float32)
         if n.min_.shape != (MOTION_DIM,) or n.max_.shape != (MOTION_DIM,):
-            raise DataError(f"normaliser: expected {MOTION_DIM} min/max values, found {n.min_.shape}")
+            raise DataError(f"normaliser: expected {MOTION_DIM} min/max values, "
+                            f"found {n.min_.shape}")
         return n
 
     def save(self, path) -> None:
@@ -254,7 +259,8 @@ class MotionNormalizer:
         try:
             state = json.loads(open(path).read())
         except json.JSONDecodeError as e:
-            raise DataError(f"{path}: expected a JSON normaliser, found invalid JSON ({e})") from None
+            raise DataError(f"{path}: expected a JSON normaliser, "
+                            f"found invalid JSON ({e})") from None
         return cls.from_state_dict(state)
 
 

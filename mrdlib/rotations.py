@@ -2,7 +2,8 @@
 
 Glossary (fairmotion's idea): ``A`` axis-angle (..., 3), radians, direction = axis;
 ``R`` rotation matrix (..., 3, 3), column vectors (``R @ v``); ``Q`` unit quaternion (..., 4) in
-(w, x, y, z) order; ``6D`` the first two *rows* of R flattened (..., 6) (PyTorch3D / EDGE convention).
+(w, x, y, z) order; ``6D`` the first two *rows* of R flattened (..., 6) (PyTorch3D / EDGE
+convention).
 
 Checks at every public function (``DataError`` naming the function and argument): the trailing
 shape, and for numpy (lists are converted) real dtype, finite input, a finite norm (non-zero for
@@ -119,7 +120,8 @@ def _axis_angle_to_matrix(aa):
     axis = aa / safe
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     zero = xp.zeros_like(x)
-    K = _stack([_stack([zero, -z, y], -1), _stack([z, zero, -x], -1), _stack([-y, x, zero], -1)], -2)
+    K = _stack([_stack([zero, -z, y], -1), _stack([z, zero, -x], -1),
+                _stack([-y, x, zero], -1)], -2)
     s = xp.sin(angle)[..., None]
     c = xp.cos(angle)[..., None]
     eye = xp.eye(3, dtype=aa.dtype) if xp is np else xp.eye(3, dtype=aa.dtype, device=aa.device)
@@ -179,7 +181,8 @@ def _quaternion_to_axis_angle(q):
     angle = 2 * xp.arctan2(s, q[..., :1]) if xp is np else 2 * xp.atan2(s, q[..., :1])
     small = s < 1e-7
     scale = _where(small, 2.0 / xp.clip(q[..., :1], 1e-12, None) if xp is np
-                   else 2.0 / q[..., :1].clamp(min=1e-12), angle / _where(small, xp.ones_like(s), s))
+                   else 2.0 / q[..., :1].clamp(min=1e-12),
+                   angle / _where(small, xp.ones_like(s), s))
     return v * scale
 
 
@@ -190,8 +193,11 @@ def _axis_angle_to_quaternion(aa):
     half = angle / 2
     small = angle < 1e-6
     # sin(t/2)/t -> 1/2 - t^2/48 near 0
-    k = _where(small, 0.5 - angle ** 2 / 48, xp.sin(half) / _where(small, xp.ones_like(angle), angle))
-    return xp.cat([xp.cos(half), aa * k], -1) if xp is not np else np.concatenate([np.cos(half), aa * k], -1)
+    k = _where(small, 0.5 - angle ** 2 / 48,
+               xp.sin(half) / _where(small, xp.ones_like(angle), angle))
+    if xp is not np:
+        return xp.cat([xp.cos(half), aa * k], -1)
+    return np.concatenate([np.cos(half), aa * k], -1)
 
 
 def _matrix_to_6d(R):
@@ -230,7 +236,8 @@ def _slerp(q0, q1, t):
     """Spherical linear interpolation of unit quaternions (..., 4); ``t`` broadcastable to (...,)
     in [0, 1]. Takes the short way round (flips q1 when q0.q1 < 0)."""
     xp = _lib(q0)
-    t = xp.asarray(t, dtype=q0.dtype) if xp is np else xp.as_tensor(t, dtype=q0.dtype, device=q0.device)
+    t = xp.asarray(t, dtype=q0.dtype) if xp is np else \
+        xp.as_tensor(t, dtype=q0.dtype, device=q0.device)
     t = t[..., None]
     dot = (q0 * q1).sum(-1)[..., None]
     q1 = _where(dot < 0, -q1, q1)

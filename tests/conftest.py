@@ -10,10 +10,11 @@ os.environ.setdefault("MRD_PROGRESS", "0")
 
 
 def real_motion_paths():
-    """The real AIST++ files: the project's copies, else shared/'s."""
+    """The real AIST++ files: the project's copies, else a reference copy beside the repository."""
     for folder in (STUB_REAL, SHARED_REAL):
         if os.path.isdir(folder):
-            files = sorted(os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".pkl"))
+            files = sorted(os.path.join(folder, f) for f in os.listdir(folder)
+                           if f.endswith(".pkl"))
             if files:
                 return files
     return []

@@ -5,7 +5,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from mrdlib.diffusion import DenoiserConfig, DiffusionConfig, DiffusionModel, FusionConfig, TrainingData
+from mrdlib.diffusion import (
+    DenoiserConfig,
+    DiffusionConfig,
+    DiffusionModel,
+    FusionConfig,
+    TrainingData,
+)
 from mrdlib.motion import Motion, MotionNormalizer
 
 torch.set_num_threads(1)   # the test machine is shared; one thread is the fastest here
@@ -25,7 +31,8 @@ class ConvEncoder(nn.Module):
 
 
 def tiny_config(**changes) -> DiffusionConfig:
-    fusion = FusionConfig(d=16, heads=2, layers=1, ff=32, candidate_dim=8, n_candidates=2, emb_dim=4)
+    fusion = FusionConfig(d=16, heads=2, layers=1, ff=32, candidate_dim=8, n_candidates=2,
+                          emb_dim=4)
     den = DenoiserConfig(d=16, layers=1, heads=2, ff=32)
     kw = dict(window=W, n_train_steps=20, sample_steps=5, fusion=fusion, denoiser=den)
     kw.update(changes)
@@ -43,18 +50,20 @@ def tiny_model(seed=0, **changes) -> DiffusionModel:
     torch.manual_seed(seed)
     vec = np.concatenate([random_motion(64, s).to_vector() for s in range(3)])
     norm = MotionNormalizer().fit(vec)
-    model = DiffusionModel(tiny_config(**changes), norm, music_mean=np.zeros(35), music_std=np.ones(35))
+    model = DiffusionModel(tiny_config(**changes), norm, music_mean=np.zeros(35),
+                           music_std=np.ones(35))
     return model.attach(ConvEncoder(), lambda m: np.ones((len(m), 4), np.float32) / 2)
 
 
 def random_conds(B, seed=0, model=None):
     g = torch.Generator().manual_seed(seed)
     return {"music": torch.randn(B, W, 35, generator=g), "beats": torch.rand(B, W, 3, generator=g),
-            "candidates": torch.randn(B, 2, W // 4, 8, generator=g), "music_emb": torch.randn(B, 4, generator=g)}
+            "candidates": torch.randn(B, 2, W // 4, 8, generator=g),
+            "music_emb": torch.randn(B, 4, generator=g)}
 
 
 def random_data(model, N=12, seed=0) -> TrainingData:
     vec = np.stack([random_motion(W, seed + i).to_vector() for i in range(N)])
     c = random_conds(N, seed)
-    return TrainingData(torch.as_tensor(model.normalizer.transform(vec)).float(), c["music"], c["beats"],
-                        c["candidates"], c["music_emb"], np.arange(N))
+    return TrainingData(torch.as_tensor(model.normalizer.transform(vec)).float(), c["music"],
+                        c["beats"], c["candidates"], c["music_emb"], np.arange(N))

@@ -8,14 +8,15 @@ import warnings
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from mrdlib import metrics
 from mrdlib import rotations as rot
 from mrdlib.errors import DataError, MrdError, check_positive
 from mrdlib.motion import MOTION_DIM, Motion, foot_contacts
-from mrdlib.skeleton import SMPL24, forward_kinematics
+from mrdlib.skeleton import forward_kinematics
 
 FAST = settings(max_examples=15, deadline=None, derandomize=True)
 RNG = np.random.default_rng(0)
@@ -383,9 +384,10 @@ def test_bas_alignment_helper_and_short_sequences():
     from mrdlib.metrics.beats import alignment
     raises_named(lambda: alignment(np.zeros(0), np.ones(2), 0.05), "alignment", "0 and 2 beats")
     raises_named(lambda: alignment(np.ones(1), np.ones(2), 0), "sigma_s", "found 0")
-    for T in (1, 2):                                     # no speed minimum: the decided 0.0
-        with pytest.warns(metrics.MetricWarning, match="no motion beats"):
-            assert metrics.beat_align_score(walk(T), [0.0], 60) == 0.0
+    for T in (1, 2, 3):                                  # no speed minimum: the decided 0.0
+        for variant in metrics.BAS_VARIANTS:
+            with pytest.warns(metrics.MetricWarning, match="no motion beats"):
+                assert metrics.beat_align_score(walk(T), [0.0], 60, variant) == 0.0
     assert metrics.joint_speed(walk(1), 60).shape == (0,)
 
 

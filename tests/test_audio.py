@@ -6,7 +6,8 @@ import subprocess
 import numpy as np
 import pytest
 import soundfile as sf
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mrdlib import audio as A
 from mrdlib.errors import AudioError, MrdError

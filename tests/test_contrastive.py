@@ -6,14 +6,39 @@ import math
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mrdlib.contrastive import (
-    INIT_LOGIT_SCALE, MAX_LOGIT_SCALE, RVQVAE, AdaptiveLayer, ContrastiveConfig, ContrastiveModel,
-    EMACodebook, MotionEncoder, MotionEncoderConfig, MusicEncoder, MusicEncoderConfig, ResidualVQ,
-    RVQConfig, clamp_logit_scale, diagonal_score, embed_motion, embed_music, info_nce,
-    log_power_spectrogram, partner_ranks, pretrain_rvq, raw_motion_features, raw_music_features,
-    retrieval_metrics, retrieve, similarity_matrix, train_contrastive, translation_invariant)
+    INIT_LOGIT_SCALE,
+    MAX_LOGIT_SCALE,
+    RVQVAE,
+    AdaptiveLayer,
+    ContrastiveConfig,
+    ContrastiveModel,
+    EMACodebook,
+    MotionEncoder,
+    MotionEncoderConfig,
+    MusicEncoder,
+    MusicEncoderConfig,
+    ResidualVQ,
+    RVQConfig,
+    clamp_logit_scale,
+    diagonal_score,
+    embed_motion,
+    embed_music,
+    info_nce,
+    log_power_spectrogram,
+    partner_ranks,
+    pretrain_rvq,
+    raw_motion_features,
+    raw_music_features,
+    retrieval_metrics,
+    retrieve,
+    similarity_matrix,
+    train_contrastive,
+    translation_invariant,
+)
 from mrdlib.contrastive.motion_encoder import Resnet1D
 from mrdlib.contrastive.train import CHECKPOINT_STATE
 from mrdlib.data.windows import WindowSet
@@ -27,9 +52,11 @@ SMALL_MUSIC = MusicEncoderConfig(width=16, head_dim=16, embed_dim=8, dropout=0.0
 
 
 def small_config(**train) -> ContrastiveConfig:
-    return ContrastiveConfig(window_s=W / 30, stride_s=W / 30, motion=SMALL_MOTION, music=SMALL_MUSIC,
+    return ContrastiveConfig(window_s=W / 30, stride_s=W / 30, motion=SMALL_MOTION,
+                             music=SMALL_MUSIC,
                              train=ContrastiveConfig().train.__class__(
-                                 **{"epochs": 4, "batch_size": 16, "lr": 3e-3, "threads": 1, **train}))
+                                 **{"epochs": 4, "batch_size": 16, "lr": 3e-3, "threads": 1,
+                                    **train}))
 
 
 def toy_windows(n=64, seed=0) -> WindowSet:
@@ -72,7 +99,8 @@ def test_info_nce_matches_the_equation(n, scale, seed):
     m, d = unit(torch.randn(n, 5, generator=g)), unit(torch.randn(n, 5, generator=g))
     got = float(info_nce(m, d, torch.tensor(scale)))
     assert got == pytest.approx(info_nce_by_hand(m.double(), d.double(), scale), rel=1e-5, abs=1e-6)
-    assert got == pytest.approx(float(info_nce(d, m, torch.tensor(scale))), rel=1e-5, abs=1e-6)  # symmetric
+    # symmetric
+    assert got == pytest.approx(float(info_nce(d, m, torch.tensor(scale))), rel=1e-5, abs=1e-6)
 
 
 def test_info_nce_limits():
@@ -131,7 +159,8 @@ def test_momask_shape_dilations_and_downsampling():
     res = Resnet1D(8, depth=3, growth=3, dropout=0.0)
     assert [b.conv_dilated.dilation[0] for b in res] == [9, 3, 1]
     enc = MotionEncoder(MotionEncoderConfig.paper())
-    strided = [m for m in enc.backbone.modules() if isinstance(m, torch.nn.Conv1d) and m.stride[0] == 2]
+    strided = [m for m in enc.backbone.modules()
+               if isinstance(m, torch.nn.Conv1d) and m.stride[0] == 2]
     assert len(strided) == 2 and all(m.kernel_size[0] == 4 for m in strided)
     assert enc.downsample == 4 and enc.config.width == enc.config.channels == 512
 
@@ -174,8 +203,9 @@ def test_log_power_spectrogram_matches_a_manual_dft():
     audio = torch.randn(1, 4000, dtype=torch.float64)
     spec = log_power_spectrogram(audio)
     assert spec.shape == (1, 257, 4000 // 353 + 1)
-    frame = 3                                                   # centred frame k starts at k*hop - 256
-    seg = torch.nn.functional.pad(audio, (256, 256), mode="reflect")[0, frame * 353: frame * 353 + 512]
+    frame = 3                                       # centred frame k starts at k*hop - 256
+    padded = torch.nn.functional.pad(audio, (256, 256), mode="reflect")
+    seg = padded[0, frame * 353: frame * 353 + 512]
     power = torch.fft.rfft(seg * torch.hann_window(512, dtype=torch.float64)).abs() ** 2
     assert torch.allclose(spec[0, :, frame], torch.log(power.clamp_min(1e-10)), atol=1e-6)
 
@@ -227,7 +257,8 @@ def test_residual_vq_straight_through_and_residual_gets_smaller():
 
 
 def test_rvq_pretraining_reduces_reconstruction_loss():
-    cfg = small_config().replace(rvq={"epochs": 6, "batch_size": 16, "lr": 3e-3, "codebook_size": 8})
+    cfg = small_config().replace(rvq={"epochs": 6, "batch_size": 16, "lr": 3e-3,
+                                      "codebook_size": 8})
     model = ContrastiveModel(cfg)
     ws = toy_windows(32)
     model.fit_input_stats(ws.music, ws.motion)
@@ -294,7 +325,8 @@ def test_training_learns_the_toy_pairing_and_is_deterministic():
     r1 = train_contrastive(cfg, train, val_windows=test, progress=False)
     r2 = train_contrastive(cfg, train, val_windows=test, progress=False)
     e1, e2 = embed_motion(r1.model, test), embed_motion(r2.model, test)
-    assert np.array_equal(e1, e2) and np.array_equal(embed_music(r1.model, test), embed_music(r2.model, test))
+    assert np.array_equal(e1, e2) and np.array_equal(embed_music(r1.model, test),
+                                                     embed_music(r2.model, test))
     h = r1.history
     assert h["epoch"] == list(range(1, 17)) and h["loss"][-1] < h["loss"][0]
     assert all(0.01 <= t <= 1.0 for t in h["temperature"])
@@ -357,12 +389,13 @@ def test_config_round_trip_and_profiles():
 def test_spectrogram_variant_trains_end_to_end():
     ws = toy_windows(16)
     audio = np.random.default_rng(0).normal(size=(16, 8000)).astype(np.float32)
-    ws = WindowSet(ws.motion, ws.music, ws.beats, ws.seq, ws.music_id, ws.start, ws.names, ws.fps, audio)
+    ws = WindowSet(ws.motion, ws.music, ws.beats, ws.seq, ws.music_id, ws.start, ws.names, ws.fps,
+                   audio)
     cfg = small_config(epochs=1, batch_size=8).replace(music={"kind": "spectrogram"})
     r = train_contrastive(cfg, ws, progress=False)
     assert embed_music(r.model, ws).shape == (16, 8) and r.model.music_input == "spectrogram"
     no_audio = ws.subset(np.arange(16))
-    no_audio = WindowSet(*[getattr(no_audio, f) for f in ("motion", "music", "beats", "seq", "music_id",
-                                                          "start", "names", "fps")])
+    no_audio = WindowSet(*[getattr(no_audio, f) for f in ("motion", "music", "beats", "seq",
+                                                          "music_id", "start", "names", "fps")])
     with pytest.raises(DataError, match="audio"):
         train_contrastive(cfg, no_audio, progress=False)

@@ -14,9 +14,10 @@ def _parser():
 
 
 def test_parser_options():
-    a = _parser().parse_args(["diffusion", "--profile", "paper", "--data", "D", "--contrastive", "C",
-                              "--steps", "7", "--no-retrieval", "--resume"])
-    assert (a.profile, a.data, a.contrastive, a.steps, a.no_retrieval, a.resume) == ("paper", "D", "C", 7, True, True)
+    a = _parser().parse_args(["diffusion", "--profile", "paper", "--data", "D", "--contrastive",
+                              "C", "--steps", "7", "--no-retrieval", "--resume"])
+    assert ((a.profile, a.data, a.contrastive, a.steps, a.no_retrieval, a.resume)
+            == ("paper", "D", "C", 7, True, True))
     assert a.func is cmd_train_diffusion
 
 

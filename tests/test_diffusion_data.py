@@ -1,8 +1,11 @@
-"""Training windows with retrieved candidates, and the accelerate path (mrdlib.diffusion.data / train)."""
+"""Training windows with retrieved candidates, and the accelerate path.
+
+Covers mrdlib.diffusion.data and mrdlib.diffusion.train.
+"""
 import numpy as np
 import torch
-
 from diffusion_helpers import random_data, random_motion, tiny_model
+
 from mrdlib.contrastive import ContrastiveConfig, ContrastiveModel
 from mrdlib.data.windows import WindowSet
 from mrdlib.diffusion import TrainConfig, train

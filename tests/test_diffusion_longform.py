@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 import torch
-
 from diffusion_helpers import W, random_motion, tiny_model
+
 from mrdlib.diffusion import refine
 from mrdlib.diffusion.longform import guidance_ramp, overlap_constraint, stitch
-from mrdlib.windows import slices_of, starts_covering
 from mrdlib.errors import DataError
+from mrdlib.windows import slices_of, starts_covering
 
 
 @pytest.mark.parametrize("T", [5, 16, 17, 40, 41])
@@ -55,7 +55,8 @@ def _inputs(T, seed=0):
     mo = random_motion(T, seed)
     music = rng.normal(size=(T, 35)).astype(np.float32)
     music[:, -1] = (np.arange(T) % 15 == 0)
-    cands = np.stack([random_motion(T, seed + 1).to_vector(), random_motion(T, seed + 2).to_vector()], 1)
+    cands = np.stack([random_motion(T, seed + 1).to_vector(),
+                      random_motion(T, seed + 2).to_vector()], 1)
     return mo, music, cands
 
 

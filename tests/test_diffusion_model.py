@@ -2,10 +2,18 @@
 import numpy as np
 import pytest
 import torch
-
 from diffusion_helpers import W, random_conds, random_motion, tiny_model
-from mrdlib.diffusion import CONDITIONS, condition_attention_matrix, generate
-from mrdlib.diffusion import loss_contact, loss_pos, loss_simple, loss_vel, diffusion_loss
+
+from mrdlib.diffusion import (
+    CONDITIONS,
+    condition_attention_matrix,
+    diffusion_loss,
+    generate,
+    loss_contact,
+    loss_pos,
+    loss_simple,
+    loss_vel,
+)
 from mrdlib.diffusion.layers import rotary
 from mrdlib.diffusion.losses import joints_from_vector
 from mrdlib.motion import MotionNormalizer
@@ -55,7 +63,8 @@ def test_dropping_a_row_equals_a_missing_condition():
     a = m.condition(conds, drop).memory
     b = m.condition({**conds, "music": None}).memory
     c = m.condition(conds).memory
-    assert torch.allclose(a[0], b[0]) and torch.allclose(a[1], c[1]) and not torch.allclose(a[0], c[0])
+    assert (torch.allclose(a[0], b[0]) and torch.allclose(a[1], c[1])
+            and not torch.allclose(a[0], c[0]))
 
 
 def test_baseline_ignores_candidates():

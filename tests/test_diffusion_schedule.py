@@ -2,10 +2,18 @@
 import math
 
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from mrdlib.diffusion import (Conditioning, Schedule, cosine_betas, ddim_step, ddim_timesteps,
-                              guided_x0, sample_loop)
+from mrdlib.diffusion import (
+    Conditioning,
+    Schedule,
+    cosine_betas,
+    ddim_step,
+    ddim_timesteps,
+    guided_x0,
+    sample_loop,
+)
 
 
 def test_cosine_schedule_matches_closed_form():
@@ -53,7 +61,8 @@ def test_ddim_eta0_with_oracle_recovers_x0_and_is_deterministic():
                     generator=torch.Generator().manual_seed(0), progress=False)
     d = sample_loop(lambda x, t, i: x0 * 0.5, xT, sch, ts, eta=1.0,
                     generator=torch.Generator().manual_seed(1), progress=False)
-    assert torch.allclose(c, d, atol=1e-5)         # oracle x0 fixed: stochastic steps still end on it
+    # oracle x0 fixed: stochastic steps still end on it
+    assert torch.allclose(c, d, atol=1e-5)
     e = ddim_step(sch, xT, x0, 30, 20, 1.0, torch.randn(xT.shape))
     f = ddim_step(sch, xT, x0, 30, 20, 1.0, torch.randn(xT.shape))
     assert not torch.allclose(e, f)                # eta 1 steps are stochastic
@@ -90,4 +99,5 @@ def test_guidance_batches_both_passes_in_one_call():
     assert calls == [6]
     assert torch.allclose(out, torch.full_like(out, 0.5 + 3.0 * 1.5))
     calls.clear()
-    assert torch.allclose(guided_x0(fake, x, t, c, u, 1.0), torch.full_like(out, 2.0)) and calls == [3]
+    assert (torch.allclose(guided_x0(fake, x, t, c, u, 1.0), torch.full_like(out, 2.0))
+            and calls == [3])

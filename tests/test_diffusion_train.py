@@ -5,8 +5,8 @@ import os
 import numpy as np
 import pytest
 import torch
-
 from diffusion_helpers import random_conds, random_data, tiny_model
+
 from mrdlib.diffusion import Adan, TrainConfig, generate, load_model, train
 from mrdlib.errors import ModelError
 
@@ -43,7 +43,8 @@ def test_adan_matches_its_update_formula_on_a_quadratic():
     ref = _adan_reference(np.array([1.0, -2.0]), grads, 0.1, 0.9, 0.8, 0.95, 1e-8, 0.05)
     for a, b in zip(thetas, ref):
         np.testing.assert_allclose(a, b, rtol=1e-10)
-    assert 0.5 * thetas[-1] @ A @ thetas[-1] < 0.5 * np.array([1.0, -2.0]) @ A @ np.array([1.0, -2.0])
+    assert (0.5 * thetas[-1] @ A @ thetas[-1]
+            < 0.5 * np.array([1.0, -2.0]) @ A @ np.array([1.0, -2.0]))
 
 
 def test_adan_rejects_bad_betas():
@@ -73,15 +74,16 @@ def test_resume_continues_exactly(tmp_path):
     m3 = tiny_model(seed=5)                      # different init: everything must come from disk
     resumed = train(m3, random_data(m3), cfg, out_dir=tmp_path, resume=True, progress=False)
     assert [h["step"] for h in resumed.history] == list(range(1, 7))
-    np.testing.assert_allclose([h["total"] for h in resumed.history], [h["total"] for h in full.history],
-                               rtol=1e-5)
+    np.testing.assert_allclose([h["total"] for h in resumed.history],
+                               [h["total"] for h in full.history], rtol=1e-5)
     for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values()):
         assert torch.allclose(a, b, atol=1e-6), k
 
 
 def test_checkpoint_round_trip_and_errors(tmp_path):
     m = tiny_model()
-    res = train(m, random_data(m), TrainConfig.tiny(steps=2, batch_size=4), out_dir=tmp_path, progress=False)
+    res = train(m, random_data(m), TrainConfig.tiny(steps=2, batch_size=4), out_dir=tmp_path,
+                progress=False)
     cfg = json.loads((tmp_path / "config.json").read_text())
     assert cfg["diffusion"]["window"] == m.cfg.window and "normalizer" in cfg
     loaded = load_model(tmp_path, candidate_encoder=m.candidate_encoder)
@@ -118,6 +120,7 @@ def test_preconditioned_model_starts_as_the_linear_denoiser():
 
 def test_seeded_model_ignores_the_global_generator():
     import torch
+
     from mrdlib.diffusion.model import seeded_model
     ref = tiny_model()
     torch.manual_seed(123)

@@ -11,6 +11,7 @@ from mrdlib.errors import DataError
 from mrdlib.motion import Motion
 from mrdlib.skeleton import SMPL24
 
+
 @pytest.fixture(scope="module")
 def real_motion(real_paths) -> Motion:
     """The first 4 s of a real AIST++ dance (conftest's ``real_paths``: data_stubs/aistpp_real)."""
@@ -90,7 +91,8 @@ def test_bvh_hierarchy_is_smpl(real_motion, tmp_path):
         want = SMPL24.parents[SMPL24.names.index(n)]
         assert (p is None and want < 0) or SMPL24.names[want] == p.name
         if want >= 0:
-            np.testing.assert_allclose(mocap.joint_offset(n), SMPL24.offsets[SMPL24.names.index(n)], atol=1e-6)
+            np.testing.assert_allclose(mocap.joint_offset(n), SMPL24.offsets[SMPL24.names.index(n)],
+                                       atol=1e-6)
 
 
 def test_write_bvh_wrong_extension_names_the_file(real_motion, tmp_path):
@@ -100,7 +102,8 @@ def test_write_bvh_wrong_extension_names_the_file(real_motion, tmp_path):
 
 
 def test_aistpp_pickle_round_trip(real_motion, tmp_path):
-    path = export.write_aistpp_pickle(tmp_path / "gBR_sBM_cAll_d04_mBR2_ch08.pkl", real_motion, scaling=95.0)
+    path = export.write_aistpp_pickle(tmp_path / "gBR_sBM_cAll_d04_mBR2_ch08.pkl", real_motion,
+                                      scaling=95.0)
     back = aistpp.load_motion(path)
     assert back.fps == 60 and len(back) == len(real_motion)
     np.testing.assert_allclose(back.joints(), real_motion.joints(), atol=1e-4)
@@ -115,7 +118,8 @@ def test_edge_pickle_is_z_up_and_round_trips(real_motion, tmp_path):
     assert d["full_pose"].shape == (len(m), 24, 3)
     # z-up, EDGE's +90 degrees about x: (x, y, z) -> (x, -z, y); the head stays above the pelvis
     j = m.joints()
-    np.testing.assert_allclose(d["full_pose"], np.stack([j[..., 0], -j[..., 2], j[..., 1]], -1), atol=1e-4)
+    np.testing.assert_allclose(d["full_pose"], np.stack([j[..., 0], -j[..., 2], j[..., 1]], -1),
+                               atol=1e-4)
     head = SMPL24.index("head")
     assert np.mean(d["full_pose"][:, head, 2] > d["full_pose"][:, 0, 2]) > 0.5
     # full_pose is the FK of the stored z-up pose

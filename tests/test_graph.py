@@ -4,17 +4,32 @@ import itertools
 import networkx as nx
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from mrdlib import rotations as rot
 from mrdlib.data import aistpp
 from mrdlib.errors import DataError, MrdError
-from mrdlib.graph import (ClipBank, Edges, GraphConfig, MotionGraph, algorithm1_pair, beam_search,
-                          build_edges, emission_matrix, largest_scc, pair_loop_edges, path_cost,
-                          random_walk, top_k_candidates, transition_costs, viterbi)
+from mrdlib.graph import (
+    ClipBank,
+    Edges,
+    GraphConfig,
+    MotionGraph,
+    algorithm1_pair,
+    beam_search,
+    build_edges,
+    emission_matrix,
+    largest_scc,
+    pair_loop_edges,
+    path_cost,
+    random_walk,
+    top_k_candidates,
+    transition_costs,
+    viterbi,
+)
 from mrdlib.graph.bank import heading_normalised_features
 from mrdlib.graph.prune import induced_edges
 from mrdlib.motion import Motion
-from mrdlib import rotations as rot
 
 LOOSE = GraphConfig(min_joints=12, pos_floor=0.12, vel_floor=1.2)
 
@@ -214,7 +229,8 @@ def _brute_force(em, edges, trans):
 
 
 @settings(max_examples=40, deadline=None)
-@given(n=st.integers(2, 5), W=st.integers(1, 4), density=st.floats(0.2, 0.9), seed=st.integers(0, 9999))
+@given(n=st.integers(2, 5), W=st.integers(1, 4), density=st.floats(0.2, 0.9),
+       seed=st.integers(0, 9999))
 def test_viterbi_equals_brute_force(n, W, density, seed):
     edges = _random_edges(n, density, seed)
     rng = np.random.default_rng(seed + 1)
@@ -291,6 +307,7 @@ def test_random_walk_is_deterministic_and_follows_edges():
 def stub_motions(tmp_path_factory):
     import glob
     import os
+
     from conftest import ROOT
     folder = os.path.join(ROOT, "data_stubs", "aistpp", "motions")
     if not glob.glob(os.path.join(folder, "*.pkl")):
@@ -314,6 +331,7 @@ def test_edge_costs_match_the_literal_pair_cost(bank):
     e = build_edges(bank, LOOSE)
     syn = np.flatnonzero(~e.natural)[:25]
     direct = continuity_cost(bank, LOOSE, e.src[syn], e.dst[syn])
-    literal = [algorithm1_pair(bank, int(a), int(b), LOOSE).cost for a, b in zip(e.src[syn], e.dst[syn])]
+    literal = [algorithm1_pair(bank, int(a), int(b), LOOSE).cost
+               for a, b in zip(e.src[syn], e.dst[syn])]
     np.testing.assert_allclose(e.cost[syn], direct, rtol=1e-4)
     np.testing.assert_allclose(direct, literal, rtol=1e-12)

@@ -95,14 +95,17 @@ def test_finedance_round_trip_body_joints(tmp_path):
 
 def test_names_music_and_splits(tmp_path):
     assert aistpp.music_id("gBR_sBM_cAll_d04_mBR2_ch08") == "mBR2"
-    assert aistpp.music_path("gBR_sBM_cAll_d04_mBR2_ch08", "/d").endswith(os.path.join("wav", "mBR2.wav"))
+    assert (aistpp.music_path("gBR_sBM_cAll_d04_mBR2_ch08", "/d")
+            .endswith(os.path.join("wav", "mBR2.wav")))
     with pytest.raises(DataError, match="sequence name"):
         aistpp.music_id("not_a_name")
     (tmp_path / "motions").mkdir()
     (tmp_path / "splits").mkdir()
     for n in ("gBR_sBM_cAll_d01_mBR0_ch01", "gBR_sBM_cAll_d02_mBR0_ch02"):
-        aistpp.save_motion(tmp_path / "motions" / f"{n}.pkl", Motion(np.zeros((2, 24, 3)), np.zeros((2, 3)), 60))
-    (tmp_path / "splits" / "crossmodal_train.txt").write_text("gBR_sBM_cAll_d01_mBR0_ch01\ngBR_sBM_cAll_d02_mBR0_ch02\n")
+        aistpp.save_motion(tmp_path / "motions" / f"{n}.pkl",
+                           Motion(np.zeros((2, 24, 3)), np.zeros((2, 3)), 60))
+    (tmp_path / "splits" / "crossmodal_train.txt").write_text("gBR_sBM_cAll_d01_mBR0_ch01\n"
+                                                              "gBR_sBM_cAll_d02_mBR0_ch02\n")
     (tmp_path / "ignore_list.txt").write_text("gBR_sBM_cAll_d02_mBR0_ch02\n")
     ds = aistpp.AISTDataset(tmp_path)
     assert ds.names("train") == ["gBR_sBM_cAll_d01_mBR0_ch01"]

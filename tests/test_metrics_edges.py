@@ -133,7 +133,8 @@ def test_published_protocol_resamples_30fps_sets_to_60():
     from mrdlib.metrics.protocols import resample_joints
     gen60 = [resample_joints(P, 30, 60) for P in gen30]
     assert len(gen60[0]) == 120
-    q30 = metrics.quality_metrics(gen30, [resample_joints(P, 60, 30) for P in gt], fps=30, cache=None)
+    q30 = metrics.quality_metrics(gen30, [resample_joints(P, 60, 30) for P in gt], fps=30,
+                                  cache=None)
     q60 = metrics.quality_metrics(gen60, [resample_joints(resample_joints(P, 60, 30), 30, 60)
                                           for P in gt], fps=60, cache=None)
     assert q30 == pytest.approx(q60, rel=1e-12)

@@ -31,8 +31,9 @@ def standing(T=10, J=24):
 def test_kinetic_golden_three_frames():
     # x = 0, 1, 3 (m): d1 = 1, d2 = 2; both frames' windows hold {1, 2}: v = 3 / (2 dt) = 90 m/s.
     # KE_h = (90^2 + 90^2) / 2 = 8100; KE_v = 0.
-    # EE: only a_1 exists: v2 = 2 / dt = 120, v1 = P1 - P0 / dt = 1 (bug), a = (120 - 1) / dt = 7140;
-    #     both frames average {a_1}: EE = (7140 + 7140) / 2 = 7140. Corrected: v1 = 60, a = 3600.
+    # EE: only a_1 exists: v2 = 2 / dt = 120, v1 = P1 - P0 / dt = 1 (bug),
+    #     a = (120 - 1) / dt = 7140; both frames average {a_1}: EE = (7140 + 7140) / 2 = 7140.
+    #     Corrected: v1 = 60, a = 3600.
     f = metrics.kinetic_features(rigid([0, 1, 3])).reshape(24, 3)
     np.testing.assert_allclose(f, np.tile([8100.0, 0.0, 7140.0], (24, 1)), rtol=1e-12)
     c = metrics.kinetic_features(rigid([0, 1, 3]), fps=60, protocol="corrected").reshape(24, 3)
@@ -96,13 +97,13 @@ MOVES = [0, 1, 4, 5, 9, 10, 11]
 def test_geometric_standing_still_by_hand():
     g = metrics.geometric_features(standing())
     assert g.shape == (32,)
-    assert np.all(g[FAST + MOVES] == 0)                   # nothing moves
-    assert g[6] == g[7] == 0                              # straight elbows: 180 deg, not in (0, 110)
-    assert g[19] == g[20] == 0                            # straight knees
-    assert g[28] == 0                                     # upright: neck-root is ~0 deg from y
-    assert g[16] == g[17] == 0                            # ankles near the lowest joint (toes)
-    assert g[23] == g[24] == 1                            # T-pose: upper arm 90 deg from neck->root
-    assert g[25] == g[26] == 0                            # thigh parallel to neck->root: ~0 deg
+    assert np.all(g[FAST + MOVES] == 0)                  # nothing moves
+    assert g[6] == g[7] == 0                             # straight elbows: 180 deg, not in (0, 110)
+    assert g[19] == g[20] == 0                           # straight knees
+    assert g[28] == 0                                    # upright: neck-root is ~0 deg from y
+    assert g[16] == g[17] == 0                           # ankles near the lowest joint (toes)
+    assert g[23] == g[24] == 1                           # T-pose: upper arm 90 deg from neck->root
+    assert g[25] == g[26] == 0                           # thigh parallel to neck->root: ~0 deg
 
 
 def test_geometric_lying_pose_and_raised_foot_fire():
@@ -190,7 +191,7 @@ def test_bas_variants_differ_in_direction_and_width():
     beats = metrics.motion_beats(P, fps=60)
     one = beats[3:4]                                      # a single music beat on a motion beat
     assert metrics.beat_align_score(P, one, 60, variant="bailando") == pytest.approx(1.0)
-    assert metrics.beat_align_score(P, one, 60, variant="fact") < 0.2   # most motion beats unmatched
+    assert metrics.beat_align_score(P, one, 60, variant="fact") < 0.2  # most motion beats unmatched
     off = beats[2:-2] + 0.05
     assert metrics.beat_align_score(P, off, 60, variant="lodge") == pytest.approx(np.exp(-0.125))
 

@@ -1,8 +1,9 @@
 """Parity of mrdlib.metrics with a straightforward per-frame reference, on real AIST++ motions.
 
-The reference below is a literal, loop-by-loop transcription of shared/PROTOCOL.md (one frame, one
-joint, one feature at a time, as the public implementations are written), kept independent of the
-library: no code is shared with mrdlib.metrics. ``benchmarks/metrics.py`` also times it.
+The reference below is a literal, loop-by-loop transcription of the evaluation protocol (Bailando's;
+one frame, one joint, one feature at a time, as the public implementations are written), kept
+independent of the library: no code is shared with mrdlib.metrics. ``benchmarks/metrics.py`` also
+times it.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from mrdlib.data import aistpp
 RTOL = 1e-6
 
 # ---------------------------------------------------------------------------------------------
-# The reference (PROTOCOL.md, transcribed literally)
+# The reference (the evaluation protocol, transcribed literally)
 # ---------------------------------------------------------------------------------------------
 NAMES = ["root", "lhip", "rhip", "belly", "lknee", "rknee", "spine", "lankle", "rankle", "chest",
          "ltoes", "rtoes", "neck", "linshoulder", "rinshoulder", "head", "lshoulder", "rshoulder",

@@ -12,7 +12,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NOTEBOOKS = sorted(glob.glob(os.path.join(ROOT, "notebooks", "[0-9][0-9]_*.ipynb")))
 SOURCES = sorted(glob.glob(os.path.join(ROOT, "notebooks", "src", "[0-9][0-9]_*.py")))
 MAX_BYTES = 2_500_000
-KNOWN_MARKERS = {"NBVAL_IGNORE_OUTPUT", "NBVAL_SKIP", "NBVAL_CHECK_OUTPUT", "NBVAL_RAISES_EXCEPTION"}
+KNOWN_MARKERS = {"NBVAL_IGNORE_OUTPUT", "NBVAL_SKIP", "NBVAL_CHECK_OUTPUT",
+                 "NBVAL_RAISES_EXCEPTION"}
 HEADINGS = ["## Learning objectives", "## Prerequisites", "## Setup", "## Exercise", "## Summary",
             "## What's next", "## References"]
 

@@ -1,6 +1,10 @@
-"""environment.yml and pyproject.toml list the same dependencies; the CI calls the README's command."""
+"""environment.yml and pyproject.toml list the same dependencies.
+
+The CI calls the README's command.
+"""
 import os
 import re
+
 import tomllib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

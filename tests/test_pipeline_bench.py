@@ -1,4 +1,7 @@
-"""Smoke tests of benchmarks/pipeline.py's helpers (the figures themselves are measured, not tested)."""
+"""Smoke tests of benchmarks/pipeline.py's helpers.
+
+The figures themselves are measured, not tested.
+"""
 import importlib.util
 import os
 import subprocess
@@ -37,6 +40,7 @@ def test_write_song_is_a_wav_of_the_requested_length(bench, tmp_path):
 
 
 def test_help_runs_without_models():
-    out = subprocess.run([sys.executable, BENCH, "--help"], capture_output=True, text=True, timeout=60)
+    out = subprocess.run([sys.executable, BENCH, "--help"], capture_output=True, text=True,
+                         timeout=60)
     assert out.returncode == 0
     assert "peak_rss_gb_10min" in out.stdout

@@ -18,7 +18,8 @@ def test_named_trees_hold_every_part_and_pass_their_check():
             assert getattr(p, part) is not None
     tiny, paper = Profile.tiny(), Profile.paper()
     assert paper.stage1.top_k >= paper.diffusion.fusion.n_candidates == 5
-    assert paper.contrastive.music.kind == "spectrogram" and tiny.contrastive.music.kind == "features"
+    assert (paper.contrastive.music.kind == "spectrogram"
+            and tiny.contrastive.music.kind == "features")
     assert paper.diffusion.denoiser.layers == 8 and paper.diffusion.n_train_steps == 1000
     assert paper.diffusion.sample_steps == 50 and paper.refine.strength == 1.0
     assert (tiny.world.n_songs, tiny.world.seconds) == (48, 10.0)

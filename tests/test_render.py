@@ -117,11 +117,12 @@ def test_views_side_by_side_and_panels_with_titles(real_motion):
     clip = real_motion.crop(0, 4)
     v = render.render_frames(clip, W, H, view=["front", "side", (45.0, 30.0)])
     assert v.shape == (4, H, 3 * W, 3)
-    p = render.render_panels([clip, clip.crop(0, 2)], titles=["ground truth", "stage 2"], width=W, height=H)
+    p = render.render_panels([clip, clip.crop(0, 2)], titles=["ground truth", "stage 2"], width=W,
+                             height=H)
     assert p.shape == (4, H, 2 * W, 3)
-    np.testing.assert_array_equal(p[3, :, W:], p[1, :, W:])        # the short one holds its last frame
+    np.testing.assert_array_equal(p[3, :, W:], p[1, :, W:])    # the short one holds its last frame
     plain = render.render_panels([clip], width=W, height=H)
-    assert (p[0, : H // 8, :W] != plain[0, : H // 8]).any()         # a title was written on top
+    assert (p[0, : H // 8, :W] != plain[0, : H // 8]).any()    # a title was written on top
     with pytest.raises(DataError, match="titles"):
         render.render_panels([clip, clip], titles=["one"])
     with pytest.raises(DataError, match="view"):
@@ -142,7 +143,8 @@ def test_one_renderer_is_reused_and_the_scene_not_rebuilt(real_motion):
 def test_size_comes_from_the_config_unless_given():
     j = rest_joints()
     assert render.render_frames(j, config=RenderConfig(width=96, height=64)).shape == (1, 64, 96, 3)
-    assert render.render_frames(j, 48, 32, config=RenderConfig(width=96, height=64)).shape == (1, 32, 48, 3)
+    assert (render.render_frames(j, 48, 32, config=RenderConfig(width=96, height=64)).shape
+            == (1, 32, 48, 3))
     assert render.render_frames(j).shape == (1, 240, 320, 3)
 
 
@@ -172,9 +174,10 @@ def test_matplotlib_fallback_when_gl_is_forced_off():
         "r, g, b = (f[..., k].astype(int) for k in range(3))\n"
         "blue = (b > r + 40) & (b > g + 10); orange = (r > b + 60) & (r > g + 20)\n"
         "cols = np.arange(160)\n"
-        "bx = (blue[0] * cols).sum() / blue[0].sum(); ox = (orange[0] * cols).sum() / orange[0].sum()\n"
-        "print(render.backend(), f.shape, round(blue.mean(), 4) > 0.002, round(orange.mean(), 4) > 0.002,"
-        " bx > ox, 'OpenGL' in sys.modules)\n"
+        "bx = (blue[0] * cols).sum() / blue[0].sum();"
+        " ox = (orange[0] * cols).sum() / orange[0].sum()\n"
+        "print(render.backend(), f.shape, round(blue.mean(), 4) > 0.002,"
+        " round(orange.mean(), 4) > 0.002, bx > ox, 'OpenGL' in sys.modules)\n"
     )
     env = dict(os.environ, MRD_RENDER_BACKEND="matplotlib")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
@@ -184,8 +187,8 @@ def test_matplotlib_fallback_when_gl_is_forced_off():
 
 
 def _decoded_audio_seconds(path: str) -> float:
-    raw = subprocess.run([render.ffmpeg_exe(), "-v", "error", "-i", path, "-map", "0:a:0", "-f", "s16le",
-                          "-ac", "1", "-ar", "8000", "-"], capture_output=True).stdout
+    raw = subprocess.run([render.ffmpeg_exe(), "-v", "error", "-i", path, "-map", "0:a:0", "-f",
+                          "s16le", "-ac", "1", "-ar", "8000", "-"], capture_output=True).stdout
     return len(raw) / 2 / 8000
 
 
@@ -221,16 +224,18 @@ def test_failed_video_leaves_nothing(tmp_path):
     with pytest.raises(DataError, match="uint8"):
         render.write_video(np.zeros((3, 8, 8, 3), np.float32), tmp_path / "x.mp4", 30)
     with pytest.raises(DataError, match="sr"):
-        render.write_video(np.zeros((3, 8, 8, 3), np.uint8), tmp_path / "x.mp4", 30, audio=np.zeros(100))
+        render.write_video(np.zeros((3, 8, 8, 3), np.uint8), tmp_path / "x.mp4", 30,
+                           audio=np.zeros(100))
     with pytest.raises(DataError, match="no_such.wav"):
-        render.write_video(np.zeros((3, 8, 8, 3), np.uint8), tmp_path / "x.mp4", 30, audio=tmp_path / "no_such.wav")
+        render.write_video(np.zeros((3, 8, 8, 3), np.uint8), tmp_path / "x.mp4", 30,
+                           audio=tmp_path / "no_such.wav")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_gif(tmp_path):
     from PIL import Image
     j = rest_joints(6)
-    j[:, 20:, 1] += np.linspace(0, 0.5, 6)[:, None]       # the wrists and hands rise: 6 distinct frames
+    j[:, 20:, 1] += np.linspace(0, 0.5, 6)[:, None]   # the wrists and hands rise: 6 distinct frames
     frames = render.render_frames(j, 80, 60)
     path = render.write_video(frames, tmp_path / "d.gif", 10)
     im = Image.open(path)
@@ -240,7 +245,8 @@ def test_gif(tmp_path):
 
 def test_contact_sheet_png(real_motion, tmp_path):
     import imageio.v3 as iio
-    sheet = render.contact_sheet(real_motion, n=6, path=tmp_path / "sheet.png", cols=3, width=W, height=H)
+    sheet = render.contact_sheet(real_motion, n=6, path=tmp_path / "sheet.png", cols=3, width=W,
+                                 height=H)
     assert sheet.shape == (2 * H, 3 * W, 3)
     np.testing.assert_array_equal(iio.imread(tmp_path / "sheet.png"), sheet)
     for k in range(6):
@@ -287,7 +293,8 @@ def test_render_cli_gif_png_and_edge_pickle(real_paths, tmp_path, capsys):
                               "--width", "80", "--height", "60", "--fps", "10"])
     assert args.func(args) == 0
     assert "wrote" in capsys.readouterr().out and gif.stat().st_size > 0
-    edge = export.write_edge_pickle(tmp_path / "edge.pkl", aistpp.load_motion(real_paths[0]).crop(0, 60))
+    edge = export.write_edge_pickle(tmp_path / "edge.pkl",
+                                    aistpp.load_motion(real_paths[0]).crop(0, 60))
     assert render_cli.load_any_motion(edge).fps == 30
     png = tmp_path / "sheet.png"
     args = parser.parse_args(["render", edge, "--out", str(png), "--frames", "2", "--width", "80",

@@ -6,8 +6,13 @@ from mrdlib import rotations as rot
 from mrdlib.data import aistpp
 from mrdlib.errors import MrdError
 from mrdlib.graph import ClipBank
-from mrdlib.graph.smoothing import (SmoothingConfig, seam_roughness, smoothstep, stitch,
-                              velocity_change)
+from mrdlib.graph.smoothing import (
+    SmoothingConfig,
+    seam_roughness,
+    smoothstep,
+    stitch,
+    velocity_change,
+)
 
 
 @pytest.fixture(scope="module")
@@ -68,10 +73,11 @@ def test_offset_smoothing_starts_on_the_prediction_and_decays(bank):
     none = stitch(segs, [True, False], 30, SmoothingConfig(method="none")).motion
     off = stitch(segs, [True, False], 30, SmoothingConfig(method="offset", blend_s=0.2)).motion
     q = rot.axis_angle_to_quaternion(off.rotations)
-    pred = rot.quaternion_multiply(q[29], rot.quaternion_multiply(rot.quaternion_conjugate(q[28]), q[29]))
+    pred = rot.quaternion_multiply(q[29], rot.quaternion_multiply(rot.quaternion_conjugate(q[28]),
+                                                                  q[29]))
     dots = np.abs((pred * q[30]).sum(-1))
-    assert dots.min() > 1 - 1e-9                                           # first frame = prediction
-    np.testing.assert_allclose(off.rotations[36:], none.rotations[36:], atol=1e-12)   # 6 frames only
+    assert dots.min() > 1 - 1e-9                                          # first frame = prediction
+    np.testing.assert_allclose(off.rotations[36:], none.rotations[36:], atol=1e-12)  # 6 frames only
     np.testing.assert_array_equal(off.rotations[:30], none.rotations[:30])
 
 

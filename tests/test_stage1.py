@@ -5,8 +5,17 @@ import pytest
 from mrdlib.data import aistpp
 from mrdlib.errors import MrdError
 from mrdlib.graph import GraphConfig, MotionGraph
-from mrdlib.graph.stage1 import (Embedder, Stage1Config, beat_embedder, build_graph, load_or_build,
-                           music_windows, random_embedder, random_walk_motion, stage1)
+from mrdlib.graph.stage1 import (
+    Embedder,
+    Stage1Config,
+    beat_embedder,
+    build_graph,
+    load_or_build,
+    music_windows,
+    random_embedder,
+    random_walk_motion,
+    stage1,
+)
 from mrdlib.windows import tiling_bounds
 
 LOOSE = GraphConfig(min_joints=12, pos_floor=0.12, vel_floor=1.2)

@@ -57,7 +57,8 @@ def test_aistpp_tree_reads_with_plain_pickle():
             d = pickle.load(f)
         assert set(d) == {"smpl_poses", "smpl_trans", "smpl_scaling", "smpl_loss"}
         assert d["smpl_poses"].dtype == np.float32 and d["smpl_poses"].shape[1] == 72
-        assert d["smpl_trans"].dtype == np.float32 and d["smpl_trans"].shape == (len(d["smpl_poses"]), 3)
+        assert (d["smpl_trans"].dtype == np.float32
+                and d["smpl_trans"].shape == (len(d["smpl_poses"]), 3))
         assert d["smpl_scaling"].dtype == np.float32 and d["smpl_scaling"].shape == (1,)
         assert isinstance(d["smpl_loss"], float)
 

@@ -1,7 +1,8 @@
 """The synthetic dance world: shapes, determinism, shared latents, realism invariants."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import argrelextrema
 
@@ -152,7 +153,8 @@ def test_plausible_joint_ranges_and_smoothness(songs):
         # knee bend from the joint positions: angle between thigh and shin in [0, 150] degrees
         for hip, knee, ankle in ((1, 4, 7), (2, 5, 8)):
             thigh, shin = j[:, knee] - j[:, hip], j[:, ankle] - j[:, knee]
-            cos = (thigh * shin).sum(-1) / np.linalg.norm(thigh, axis=-1) / np.linalg.norm(shin, axis=-1)
+            cos = ((thigh * shin).sum(-1) / np.linalg.norm(thigh, axis=-1)
+                   / np.linalg.norm(shin, axis=-1))
             bend = np.degrees(np.arccos(np.clip(cos, -1, 1)))
             assert bend.max() < 150, (s.style, bend.max())
         # head above the pelvis, pelvis 0.5-1.1 m above the floor: the dancer stands
@@ -168,7 +170,7 @@ def test_plausible_joint_ranges_and_smoothness(songs):
 def test_statistics_comparable_to_aistpp(songs):
     speeds = [np.linalg.norm(np.diff(s.motion.joints(), axis=0), axis=-1).mean() * FPS
               for s in songs.values()]
-    # real AIST++ samples in shared/data: 0.35 - 1.7 m/s per sequence, about 1.1 on average
+    # real AIST++ samples: 0.35 - 1.7 m/s per sequence, about 1.1 on average
     assert 0.55 < np.mean(speeds) < 2.2
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mrdlib.render import widgets
 from mrdlib.errors import DataError
+from mrdlib.render import widgets
 
 
 def frames(n=5, h=24, w=32, seed=0):

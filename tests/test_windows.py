@@ -5,13 +5,14 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mrdlib import audio
 from mrdlib.data.synth import make_song
 from mrdlib.data.windows import WindowSet, paired_windows
-from mrdlib.windows import starts_inside
 from mrdlib.errors import DataError
+from mrdlib.windows import starts_inside
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +36,9 @@ def test_starts_inside_cover_what_fits(n, window, stride):
 
 def test_windows_are_aligned_pairs(songs):
     ws = paired_windows(songs, window_s=1.0, stride_s=0.5)
-    assert ws.window == 28                                   # 30 frames rounded down to a multiple of 4
-    per_item = [len(starts_inside(min(len(s.motion), len(audio.music_features(s.audio, s.sr))), 28, 15))
+    assert ws.window == 28                           # 30 frames rounded down to a multiple of 4
+    per_item = [len(starts_inside(min(len(s.motion), len(audio.music_features(s.audio, s.sr))),
+                                  28, 15))
                 for s in songs]
     assert len(ws) == sum(per_item)
     assert ws.motion.shape == (len(ws), 28, 151) and ws.music.shape == (len(ws), 28, 35)

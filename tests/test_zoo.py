@@ -6,8 +6,8 @@ import time
 import numpy as np
 import pytest
 
-from mrdlib.course import zoo
 from mrdlib.contrastive import ContrastiveConfig, ContrastiveModel, embed_motion, embed_music
+from mrdlib.course import zoo
 from mrdlib.errors import ModelError
 
 
@@ -71,7 +71,8 @@ def test_contrastive_from_empty_cache_then_from_cache(cache, monkeypatch):
     cfg = ContrastiveConfig.tiny().replace(train={"epochs": 1})
     first = zoo.contrastive(small, config=cfg, progress=False)
     entries = list((cache / "models").iterdir())
-    assert len(entries) == 1 and {p.name for p in entries[0].iterdir()} == {"model.safetensors", "config.json"}
+    assert len(entries) == 1 and ({p.name for p in entries[0].iterdir()}
+                                  == {"model.safetensors", "config.json"})
     assert first.meta["history"]["epoch"] == [1] and first.meta["profile"] == "tiny"
     t0 = time.perf_counter()
     second = zoo.contrastive(small, config=cfg, progress=False)

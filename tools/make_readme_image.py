@@ -12,6 +12,7 @@ sys.path.insert(0, ROOT)
 def main() -> int:
     import numpy as np
     from PIL import Image
+
     from mrdlib import render
     from mrdlib.course.pipeline import MotionRAGDiff, course_world
     pipe = MotionRAGDiff.fit()
@@ -20,7 +21,8 @@ def main() -> int:
     n = len(gen.motion)
     gt = song.motion.crop(0, n)
     frames = render.render_panels([gt, gen.motion_mg, gen.motion],
-                                  titles=["ground truth", "stage 1 (retrieval)", "stage 2 (refined)"],
+                                  titles=["ground truth", "stage 1 (retrieval)",
+                                          "stage 2 (refined)"],
                                   width=240, height=200)
     picks = np.linspace(30, n - 30, 3).astype(int)
     grid = np.concatenate([frames[i] for i in picks], axis=0)

@@ -90,7 +90,8 @@ def check(src: str) -> list[str]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("command", choices=["build", "check", "list"])
     p.add_argument("which", nargs="*", help="notebook numbers (02) or source file names")
     args = p.parse_args(argv)

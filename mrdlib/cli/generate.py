@@ -1,21 +1,30 @@
-"""``mrd demo`` and ``mrd generate`` (wired into ``mrdlib.cli``)."""
+"""``mrd demo`` and ``mrd generate`` (wired into ``mrdlib.cli``).
+
+Both write their output set as a unit (``mrdlib.course.demo.output_set``) and treat SIGTERM like
+Ctrl-C (KeyboardInterrupt: the temporary folder is removed, ``--out`` is left as it was)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import time
 
 from ..errors import MrdError
 
+OUT_HELP = """--out is written as a unit: into a temporary .NAME.tmp-* folder beside it, which
+replaces it whole at the end, so an interrupted, killed or failed run leaves the previous output
+as it was (and no new folder). --out must be new, empty, or the previous output of the same
+command (listed in its .mrd-output.json); a folder holding anything else is refused, not emptied.
+"""
 DEMO_EPILOG = """examples:
   mrd demo                          # a held-out synthetic song -> mrd_out/
   mrd demo --music song.mp3 --out my_demo
-"""
+""" + "\n" + OUT_HELP
 GENERATE_EPILOG = """examples:
   mrd generate song.mp3 --out dance/            # stage 2 with the course models
   mrd generate song.wav --out dance/ --stage 1  # retrieval only (motion_mg)
   mrd generate song.flac --out dance/ --model mrd_out/model
-"""
+""" + "\n" + OUT_HELP
 
 
 def add_pipeline_parsers(sub) -> None:
@@ -24,16 +33,18 @@ def add_pipeline_parsers(sub) -> None:
                        epilog=DEMO_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("--music", default=None, help="wav/mp3/flac/ogg of any length (default: a "
                    "held-out song of the synthetic world)")
-    d.add_argument("--out", default="mrd_out", help="output folder (default mrd_out)")
+    d.add_argument("--out", default="mrd_out", help="output folder, replaced whole (default "
+                   "mrd_out; see below)")
     d.add_argument("--profile", default=None, help="tiny (default, MRD_PROFILE) or paper")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--eval-songs", type=int, default=None,
                    help="held-out songs in the metrics table (default: all test songs)")
+    d.add_argument("--no-video", action="store_true", help="skip the MP4")
     d.set_defaults(func=cmd_demo)
     g = sub.add_parser("generate", help="a dance for a music file", epilog=GENERATE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     g.add_argument("music", help="wav/mp3/flac/ogg of any length")
-    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--out", required=True, help="output folder, replaced whole (see below)")
     g.add_argument("--stage", type=int, choices=(1, 2), default=2)
     g.add_argument("--model", default=None, help="a saved model folder (default: the course "
                    "models of the profile, cached or trained)")
@@ -43,15 +54,45 @@ def add_pipeline_parsers(sub) -> None:
     g.set_defaults(func=cmd_generate)
 
 
-def _check_out(folder: str) -> str:
+def _check_out(folder: str, command: str) -> str:
+    """The absolute ``--out``, checked before any work and without creating anything: a folder
+    that may be replaced (``check_output_folder``), writable, with a writable place beside it."""
+    from ..course.demo import check_output_folder
     folder = os.path.abspath(folder)
     try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError as e:
-        raise MrdError(f"--out {folder}: cannot create the output folder ({e.strerror})") from None
-    if not os.access(folder, os.W_OK):
+        check_output_folder(folder, command)
+    except MrdError as e:
+        raise MrdError(f"--out {e}") from None
+    if os.path.lexists(folder) and not os.access(folder, os.W_OK):
         raise MrdError(f"--out {folder}: the output folder is not writable")
+    parent = os.path.dirname(folder)
+    while not os.path.lexists(parent) and os.path.dirname(parent) != parent:
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise MrdError(f"--out {folder}: cannot create the output folder ({parent} is a file)")
+    if not os.access(parent, os.W_OK):
+        raise MrdError(f"--out {folder}: cannot write in {parent} (the output is made there "
+                       f"beside it and renamed)")
     return folder
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Inside, SIGTERM raises KeyboardInterrupt (as Ctrl-C does), so clean-up code runs."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _load_music(path: str):
@@ -70,26 +111,33 @@ def _pipeline(model: str | None, profile: str | None, log):
 
 
 def cmd_generate(args) -> int:
-    from ..course.demo import write_dance
+    with _sigterm_as_interrupt():
+        return _generate(args)
+
+
+def _generate(args) -> int:
+    from ..course.demo import output_set, public_path, write_dance
     log = print
-    out = _check_out(args.out)
+    out = _check_out(args.out, "generate")
     music = _load_music(args.music)
     pipe = _pipeline(args.model, args.profile, log)
     t0 = time.perf_counter()
     gen = pipe.generate(music, stage=args.stage, seed=args.seed)
     log(f"generated {len(gen.motion)} frames ({gen.duration:.1f} s of music) in "
         f"{time.perf_counter() - t0:.1f} s")
-    files = write_dance(out, gen, video=not args.no_video, log=log)
+    with output_set(out, "generate") as tmp:
+        files = write_dance(tmp, gen, video=not args.no_video, log=log)
     for k, v in files.items():
-        log(f"  {k:15s} {v}")
+        log(f"  {k:15s} {public_path(v, tmp, out)}")
     return 0
 
 
 def cmd_demo(args) -> int:
     from ..course.demo import demo
-    out = _check_out(args.out)
-    result = demo(out, music=args.music, profile=args.profile, seed=args.seed,
-                  eval_songs=args.eval_songs)
+    with _sigterm_as_interrupt():
+        out = _check_out(args.out, "demo")
+        result = demo(out, music=args.music, profile=args.profile, seed=args.seed,
+                      eval_songs=args.eval_songs, video=not args.no_video)
     print("\n" + result.table.to_markdown() + "\n")
     print(f"done in {result.seconds:.0f} s; wrote:")
     for k, v in result.files.items():

@@ -6,7 +6,7 @@
 
 ``--data`` is an AIST++-format folder (``motions/*.pkl``, ``wav/*.wav``, ``splits/``), the real
 dataset or ``data_stubs/aistpp``. Without it the profile's synthetic world is used and the model
-goes to the course cache, exactly as ``mrdlib.zoo.contrastive`` would train it.
+goes to the course cache, exactly as ``mrdlib.course.zoo.contrastive`` would train it.
 """
 from __future__ import annotations
 
@@ -19,8 +19,10 @@ def add_train_contrastive_parser(subparsers) -> None:
     """Register ``contrastive`` under the ``mrd train`` sub-commands."""
     p = subparsers.add_parser("contrastive", help="the contrastive music/motion model (Sec. 3.1)")
     p.add_argument("--profile", default=None, help="tiny (default, or $MRD_PROFILE) or paper")
-    p.add_argument("--data", default=None, help="AIST++-format folder; default: the synthetic world")
-    p.add_argument("--out", default=None, help="output folder (with --data; default runs/contrastive-PROFILE)")
+    p.add_argument("--data", default=None,
+                   help="AIST++-format folder; default: the synthetic world")
+    p.add_argument("--out", default=None,
+                   help="output folder (with --data; default runs/contrastive-PROFILE)")
     p.add_argument("--epochs", type=positive_int, default=None,
                    help="override the profile's epochs")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints")
@@ -35,8 +37,8 @@ def _aistpp_items(root: str, split: str):
 
 def cmd_train_contrastive(args) -> int:
     from .. import profiles
-    from ..course import zoo
     from ..contrastive import retrieval_metrics, similarity_matrix, train_contrastive
+    from ..course import zoo
     from ..data.windows import paired_windows
 
     if args.out:
@@ -61,11 +63,13 @@ def cmd_train_contrastive(args) -> int:
                               with_audio=with_audio).one_per_music()
         out = args.out or os.path.join("runs", f"contrastive-{name}")
         result = train_contrastive(config, train, val_windows=val, progress=progress,
-                                   checkpoint_dir=os.path.join(out, "checkpoints"), resume=args.resume)
+                                   checkpoint_dir=os.path.join(out, "checkpoints"),
+                                   resume=args.resume)
         model = result.model
         from accelerate import PartialState
         if PartialState().is_main_process:
-            model.save(out, meta={"history": result.history, "profile": name, "data": os.path.abspath(args.data)})
+            model.save(out, meta={"history": result.history, "profile": name,
+                                  "data": os.path.abspath(args.data)})
         where = out
     m = retrieval_metrics(similarity_matrix(test, None, model))
     print(f"contrastive model ({name}) in {where}")

@@ -1,7 +1,8 @@
-"""``mrd train diffusion``: train stage 2 (wired into ``mrdlib.cli`` by ``add_train_diffusion_parser``).
+"""``mrd train diffusion``: train stage 2 (wired into ``mrdlib.cli`` by
+``add_train_diffusion_parser``).
 
     mrd train diffusion --profile tiny                      # the synthetic world, CPU
-    accelerate launch -m mrdlib train diffusion --profile paper --data DIR --contrastive CDIR --out OUT
+    accelerate launch -m mrdlib train diffusion --profile paper --data DIR --contrastive C --out OUT
 
 With ``--data`` an AIST++ folder is read (``mrdlib.data.aistpp.AISTDataset``, train split); the
 contrastive model then comes from ``--contrastive`` (a folder saved by ``mrd train contrastive``).
@@ -20,8 +21,10 @@ def add_train_diffusion_parser(train_subparsers) -> argparse.ArgumentParser:
     p = train_subparsers.add_parser("diffusion", help="train the stage-2 diffusion model")
     p.add_argument("--profile", default=None, help="tiny (default) or paper")
     p.add_argument("--data", default=None, help="AIST++ folder (default: the synthetic world)")
-    p.add_argument("--contrastive", default=None, help="saved contrastive model folder (with --data)")
-    p.add_argument("--out", default=None, help="output folder (default: <cache>/runs/diffusion-<profile>)")
+    p.add_argument("--contrastive", default=None,
+                   help="saved contrastive model folder (with --data)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: <cache>/runs/diffusion-<profile>)")
     p.add_argument("--steps", type=positive_int, default=None,
                    help="training steps (default: the profile's)")
     p.add_argument("--no-retrieval", action="store_true", help="train the diffusion-only baseline")
@@ -64,7 +67,8 @@ def cmd_train_diffusion(args) -> int:
     tcfg = prof.diffusion_train
     if args.steps is not None:
         tcfg = dataclasses.replace(tcfg, steps=args.steps)
-    data, norm, mu, sd = training_data(windows, cm, cfg.fusion.n_candidates, retrieval=cfg.retrieval)
+    data, norm, mu, sd = training_data(windows, cm, cfg.fusion.n_candidates,
+                                       retrieval=cfg.retrieval)
     model = seeded_model(tcfg.seed, cfg, norm, music_mean=mu, music_std=sd).attach(
         cm.motion_encoder, contrastive_music_embedder(cm))
     out = args.out or os.path.join(zoo.cache_dir(), "runs", f"diffusion-{name}")
@@ -72,5 +76,6 @@ def cmd_train_diffusion(args) -> int:
     acc = Accelerator()
     train(model, data, tcfg, out_dir=out, resume=args.resume, accelerator=acc,
           progress=not args.no_progress)
-    print(f"diffusion model ({'diffusion-only' if args.no_retrieval else 'retrieval'}) written to {out}")
+    print(f"diffusion model ({'diffusion-only' if args.no_retrieval else 'retrieval'}) "
+          f"written to {out}")
     return 0

@@ -15,9 +15,18 @@ from .loss import INIT_LOGIT_SCALE, MAX_LOGIT_SCALE, clamp_logit_scale, info_nce
 from .model import ContrastiveConfig, ContrastiveModel, TrainConfig
 from .motion_encoder import MotionEncoder, MotionEncoderConfig, translation_invariant
 from .music_encoder import AdaptiveLayer, MusicEncoder, MusicEncoderConfig, log_power_spectrogram
-from .retrieval import (RetrievalMetrics, diagonal_score, embed_motion, embed_music, partner_ranks,
-                        raw_motion_features, raw_music_features, retrieval_metrics, retrieve,
-                        similarity_matrix)
+from .retrieval import (
+    RetrievalMetrics,
+    diagonal_score,
+    embed_motion,
+    embed_music,
+    partner_ranks,
+    raw_motion_features,
+    raw_music_features,
+    retrieval_metrics,
+    retrieve,
+    similarity_matrix,
+)
 from .rvq import RVQVAE, EMACodebook, ResidualVQ, RVQConfig
 from .train import TrainResult, pretrain_rvq, train_contrastive
 
@@ -27,7 +36,8 @@ __all__ = [
     "MotionEncoder", "MotionEncoderConfig", "translation_invariant",
     "AdaptiveLayer", "MusicEncoder", "MusicEncoderConfig", "log_power_spectrogram",
     "RetrievalMetrics", "diagonal_score", "embed_motion", "embed_music", "partner_ranks",
-    "raw_motion_features", "raw_music_features", "retrieval_metrics", "retrieve", "similarity_matrix",
+    "raw_motion_features", "raw_music_features", "retrieval_metrics", "retrieve",
+    "similarity_matrix",
     "RVQVAE", "EMACodebook", "ResidualVQ", "RVQConfig",
     "TrainResult", "pretrain_rvq", "train_contrastive",
 ]

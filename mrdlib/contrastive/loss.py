@@ -4,8 +4,8 @@ temperature.
 With L2-normalised music embeddings m_i and motion embeddings d_i of N paired windows, the cosine
 similarity s(m_i, d_j) = m_i . d_j and the learnable temperature tau = 1 / exp(logit_scale)::
 
-    L = -1/(2N) sum_i [ log  exp(s(m_i, d_i) / tau) / sum_j exp(s(m_i, d_j) / tau)      (music -> motion)
-                      + log  exp(s(d_i, m_i) / tau) / sum_j exp(s(d_i, m_j) / tau) ]    (motion -> music)
+    L = -1/(2N) sum_i [ log exp(s(m_i, d_i)/tau) / sum_j exp(s(m_i, d_j)/tau)    (music -> motion)
+                      + log exp(s(d_i, m_i)/tau) / sum_j exp(s(d_i, m_j)/tau) ]  (motion -> music)
 
 (The paper prints ``d_i`` inside the denominator's sum; the sum runs over the candidates ``d_j``,
 as in CLIP: written as printed, the denominator would not depend on j and the loss would be

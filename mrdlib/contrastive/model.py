@@ -18,7 +18,6 @@ from .music_encoder import MusicEncoder, MusicEncoderConfig
 from .rvq import RVQConfig
 
 
-
 @dataclass(frozen=True)
 class TrainConfig:
     """Contrastive training (AdamW). ``threads``: torch CPU threads fixed during training so the
@@ -64,7 +63,8 @@ class ContrastiveConfig:
     @classmethod
     def paper(cls) -> "ContrastiveConfig":
         return cls(window_s=4.0, stride_s=1.0, motion=MotionEncoderConfig.paper(),
-                   music=MusicEncoderConfig.paper(), rvq=RVQConfig.paper(), train=TrainConfig.paper())
+                   music=MusicEncoderConfig.paper(), rvq=RVQConfig.paper(),
+                   train=TrainConfig.paper())
 
     def replace(self, **changes) -> "ContrastiveConfig":
         """A copy with some fields changed; nested configs accept dicts of their own fields

@@ -1,7 +1,7 @@
 """The motion encoder of the contrastive model (paper Sec. 3.1), in MoMask's RVQ-VAE encoder shape.
 
 Credits: the layout follows MoMask's (Guo et al. 2024) ``Encoder`` / ``Resnet1D``; written here from
-that description (ALGORITHMS.md section 1), not copied.
+the description of that architecture, not copied.
 
 Shapes: ``B`` batch, ``W`` window frames (30 fps), ``D`` = 151 motion features, ``C`` channels,
 ``E`` embedding size. Architecture::
@@ -105,7 +105,8 @@ class Resnet1D(nn.Sequential):
 
 
 class ConvBackbone1D(nn.Module):
-    """Conv1d(in, width, 3) -> ReLU -> down_t x [stride-2 Conv1d(4) -> Resnet1D] -> Conv1d(width, out, 3).
+    """Conv1d(in, width, 3) -> ReLU -> down_t x [stride-2 Conv1d(4) -> Resnet1D]
+    -> Conv1d(width, out, 3).
 
     (B, in_dim, T) -> (B, out_dim, T / 2**down_t). Shared by the motion encoder and the light music
     encoder so both modalities are read by the same kind of network."""
@@ -138,7 +139,8 @@ class EmbeddingHead(nn.Module):
         super().__init__()
         self.n_moments = n_moments
         d_in = channels * (1 + 2 * n_moments)
-        self.mlp = nn.Sequential(nn.Linear(d_in, channels), nn.GELU(), nn.Linear(channels, embed_dim))
+        self.mlp = nn.Sequential(nn.Linear(d_in, channels), nn.GELU(),
+                                 nn.Linear(channels, embed_dim))
 
     def pool(self, z: torch.Tensor) -> torch.Tensor:
         """(B, C, T') -> (B, C * (1 + 2 n_moments)): time-mean, then the Fourier moments."""
@@ -158,8 +160,8 @@ class MotionEncoder(nn.Module):
     """Motion window (B, W, 151) unnormalised -> L2-normalised embedding (B, E).
 
     Input standardisation (mean/std per feature of the translation-invariant vector, fitted on the
-    training windows by ``fit_input_stats``) is stored in buffers, so the encoder takes the raw 151-D
-    vectors that ``Motion.to_vector`` produces."""
+    training windows by ``fit_input_stats``) is stored in buffers, so the encoder takes the raw
+    151-D vectors that ``Motion.to_vector`` produces."""
 
     def __init__(self, config: MotionEncoderConfig = MotionEncoderConfig()):
         super().__init__()
@@ -194,8 +196,8 @@ class MotionEncoder(nn.Module):
         2 uses them as the frozen candidate encoding). W must be a multiple of 4."""
         x = _check_motion(x)
         if x.shape[1] % self.downsample:
-            raise DataError(f"encode_tokens: expected a window length divisible by {self.downsample}, "
-                            f"found {x.shape[1]} frames")
+            raise DataError(f"encode_tokens: expected a window length divisible by "
+                            f"{self.downsample}, found {x.shape[1]} frames")
         return self.backbone(self.prepare(x)).transpose(1, 2)
 
     def forward(self, x) -> torch.Tensor:
@@ -210,5 +212,6 @@ def _check_motion(x) -> torch.Tensor:
         raise DataError(f"motion windows: expected (B, W, {MOTION_DIM}) 151-D motion vectors, "
                         f"found shape {tuple(x.shape)}")
     if x.shape[1] < 4:
-        raise DataError(f"motion windows: expected at least 4 frames per window, found {x.shape[1]}")
+        raise DataError(f"motion windows: expected at least 4 frames per window, "
+                        f"found {x.shape[1]}")
     return x

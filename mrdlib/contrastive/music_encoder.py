@@ -2,7 +2,7 @@
 **adaptive layer**, plus a light variant over the 35-D music features for the tiny profile.
 
 Credits: Wav2CLIP (Wu et al. 2022) for the spectrogram ResNet-18 + MLP head; the adaptive layer's
-exact form is unpublished, ours is a residual MLP (ALGORITHMS.md section 1). Written from those
+exact form is unpublished, ours is a residual MLP (``AdaptiveLayer``). Written from those
 descriptions.
 
 Shapes: ``B`` batch, ``S`` audio samples (16 kHz), ``F`` frequency bins (n_fft / 2 + 1 = 257),
@@ -12,8 +12,8 @@ Two variants, chosen by ``MusicEncoderConfig.kind``:
 
 - ``"spectrogram"`` (Wav2CLIP): audio (B, S) -> log power spectrogram (torch.stft, n_fft 512,
   hop 353) -> 1-channel ResNet-18 -> average pool -> MLP head -> adaptive layer -> (B, E).
-- ``"features"`` (light): 35-D music features (B, W, 35) -> standardise -> the same 1-D conv backbone
-  as the motion encoder -> time-mean -> MLP head -> adaptive layer -> (B, E).
+- ``"features"`` (light): 35-D music features (B, W, 35) -> standardise -> the same 1-D conv
+  backbone as the motion encoder -> time-mean -> MLP head -> adaptive layer -> (B, E).
 """
 from __future__ import annotations
 
@@ -50,7 +50,8 @@ class MusicEncoderConfig:
 
     def __post_init__(self):
         if self.kind not in MUSIC_KINDS:
-            raise DataError(f"MusicEncoderConfig.kind: expected one of {MUSIC_KINDS}, found {self.kind!r}")
+            raise DataError(f"MusicEncoderConfig.kind: expected one of {MUSIC_KINDS}, "
+                            f"found {self.kind!r}")
 
     @classmethod
     def tiny(cls) -> "MusicEncoderConfig":
@@ -77,7 +78,8 @@ class AdaptiveLayer(nn.Module):
 
     def __init__(self, dim: int, embed_dim: int):
         super().__init__()
-        self.block = nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, dim), nn.GELU(), nn.Linear(dim, dim))
+        self.block = nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, dim), nn.GELU(),
+                                   nn.Linear(dim, dim))
         self.out = nn.Linear(dim, embed_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -145,8 +147,8 @@ class MusicEncoder(nn.Module):
         x = torch.as_tensor(x, dtype=torch.float32)
         if self.config.kind == "features":
             if x.ndim != 3 or x.shape[-1] != N_MUSIC_FEATURES:
-                raise DataError(f"music windows: this encoder reads (B, W, {N_MUSIC_FEATURES}) music "
-                                f"features, found shape {tuple(x.shape)}")
+                raise DataError(f"music windows: this encoder reads (B, W, {N_MUSIC_FEATURES}) "
+                                f"music features, found shape {tuple(x.shape)}")
         elif x.ndim != 2 or x.shape[1] < SPEC_N_FFT:
             raise DataError(f"music windows: this encoder reads (B, S) audio at {SPEC_SR} Hz with "
                             f"S >= {SPEC_N_FFT}, found shape {tuple(x.shape)}")

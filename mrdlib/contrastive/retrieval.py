@@ -68,8 +68,8 @@ def _exclusion_mask(exclude, n: int, m: int) -> np.ndarray | None:
     if isinstance(exclude, tuple) and len(exclude) == 2:
         q_groups, b_groups = (np.asarray(g) for g in exclude)
         if q_groups.shape != (n,) or b_groups.shape != (m,):
-            raise DataError(f"retrieve: exclude=(query_groups, bank_groups) expected shapes ({n},) and "
-                            f"({m},), found {q_groups.shape} and {b_groups.shape}")
+            raise DataError(f"retrieve: exclude=(query_groups, bank_groups) expected shapes "
+                            f"({n},) and ({m},), found {q_groups.shape} and {b_groups.shape}")
         return q_groups[:, None] == b_groups[None, :]
     mask = np.asarray(exclude, dtype=bool)
     if mask.shape != (n, m):
@@ -133,7 +133,8 @@ def partner_ranks(sims) -> np.ndarray:
     partner (ties count against it: rank = 1 + number of candidates scoring >= it, others)."""
     s = np.asarray(sims, dtype=np.float64)
     if s.ndim != 2 or s.shape[0] != s.shape[1]:
-        raise DataError(f"partner_ranks: expected a square (N, N) similarity matrix, found {s.shape}")
+        raise DataError(f"partner_ranks: expected a square (N, N) similarity matrix, "
+                        f"found {s.shape}")
     diag = np.diag(s)
     better = (s >= diag[:, None]).sum(axis=1) - 1                        # others at least as good
     return 1 + better
@@ -168,7 +169,8 @@ def raw_motion_features(motion) -> np.ndarray:
     from .motion_encoder import translation_invariant
     x = np.asarray(motion, dtype=np.float64)
     if x.ndim != 3 or x.shape[-1] != MOTION_DIM:
-        raise DataError(f"raw_motion_features: expected (N, W, {MOTION_DIM}) motion, found {x.shape}")
+        raise DataError(f"raw_motion_features: expected (N, W, {MOTION_DIM}) motion, "
+                        f"found {x.shape}")
     x = translation_invariant(torch.as_tensor(x)).numpy()
     speed = np.linalg.norm(np.diff(x, axis=1), axis=-1)                  # (N, W-1)
     speed = np.concatenate([speed[:, :1], speed], axis=1)                # (N, W)
@@ -204,7 +206,8 @@ def diagonal_score(sims) -> float:
     structure (Figure 3, left), large when a diagonal stands out (Figure 3, right)."""
     s = np.asarray(sims, dtype=np.float64)
     if s.ndim != 2 or s.shape[0] != s.shape[1] or len(s) < 2:
-        raise DataError(f"diagonal_score: expected a square (N, N) matrix with N >= 2, found {s.shape}")
+        raise DataError(f"diagonal_score: expected a square (N, N) matrix with N >= 2, "
+                        f"found {s.shape}")
     off = s[~np.eye(len(s), dtype=bool)]
     std = off.std()
     return float((np.diag(s).mean() - off.mean()) / std) if std > 0 else 0.0

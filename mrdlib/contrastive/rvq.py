@@ -48,7 +48,8 @@ class RVQConfig:
 class EMACodebook(nn.Module):
     """One codebook of K codes of size C, updated by EMA (no gradient reaches it)."""
 
-    def __init__(self, codebook_size: int, dim: int, decay: float, dead_threshold: float, seed: int = 0):
+    def __init__(self, codebook_size: int, dim: int, decay: float, dead_threshold: float,
+                 seed: int = 0):
         super().__init__()
         self.decay, self.dead_threshold = decay, dead_threshold
         g = torch.Generator().manual_seed(seed)
@@ -139,7 +140,9 @@ class MotionDecoder(nn.Module):
 
 
 class RVQVAE(nn.Module):
-    """Encoder backbone + ResidualVQ + decoder, for pre-training. ``vae(x)`` -> (total loss, parts)."""
+    """Encoder backbone + ResidualVQ + decoder, for pre-training.
+
+    ``vae(x)`` -> (total loss, parts)."""
 
     def __init__(self, encoder: MotionEncoder, config: RVQConfig = RVQConfig(), seed: int = 0):
         super().__init__()
@@ -148,7 +151,8 @@ class RVQVAE(nn.Module):
         self.decoder = MotionDecoder(encoder)
 
     def forward(self, x: torch.Tensor, generator: torch.Generator | None = None):
-        """x (B, W, 151) raw motion -> (total loss, {"recon", "commit"}). L = SmoothL1(x_hat, x) + beta * commitment (MoMask)."""
+        """x (B, W, 151) raw motion -> (total loss, {"recon", "commit"}).
+        L = SmoothL1(x_hat, x) + beta * commitment (MoMask)."""
         target = self.encoder.prepare(x)                                  # (B, 151, W)
         z = self.encoder.backbone(target)                                 # (B, C, W/4)
         z_hat, _, commit = self.quantizer(z, generator)

@@ -10,8 +10,8 @@ data loader), so the code that trains the tiny model on one CPU core trains the 
 several GPUs (``accelerate launch -m mrdlib train contrastive --profile paper``).
 
 Checkpoints (``checkpoint_dir``): after every epoch, weights, optimiser state and random-number
-states go to ``checkpoint.safetensors`` and the epoch/history to ``checkpoint.json``; ``resume=True``
-continues from there and ends with the same weights as an uninterrupted run.
+states go to ``checkpoint.safetensors`` and the epoch/history to ``checkpoint.json``;
+``resume=True`` continues from there and ends with the same weights as an uninterrupted run.
 """
 from __future__ import annotations
 
@@ -85,8 +85,8 @@ def pretrain_rvq(model: ContrastiveModel, motion: np.ndarray, *, accelerator=Non
     vae = RVQVAE(model.motion_encoder, cfg, seed=seed)
     gen = torch.Generator().manual_seed(seed + 1)
     loader = _loader([motion], cfg.batch_size, gen)
-    opt = torch.optim.AdamW([p for n, p in vae.named_parameters() if not n.startswith("encoder.head")],
-                            lr=cfg.lr)
+    opt = torch.optim.AdamW([p for n, p in vae.named_parameters()
+                             if not n.startswith("encoder.head")], lr=cfg.lr)
     vae, opt, loader = accelerator.prepare(vae, opt, loader)
     qgen = torch.Generator().manual_seed(seed + 2)                       # quantizer dropout
     losses = []
@@ -117,7 +117,8 @@ def train_contrastive(config: ContrastiveConfig, train_windows, *, val_windows=N
     music) is recorded every ``config.train.log_every`` epochs. Returns a TrainResult."""
     tc = config.train
     if len(train_windows) < 2:
-        raise DataError(f"train_contrastive: expected at least 2 training windows, found {len(train_windows)}")
+        raise DataError(f"train_contrastive: expected at least 2 training windows, "
+                        f"found {len(train_windows)}")
     if train_windows.window != config.window_frames(train_windows.fps):
         raise DataError(f"train_contrastive: config window_s={config.window_s} means "
                         f"{config.window_frames(train_windows.fps)} frames, windows have "
@@ -128,16 +129,20 @@ def train_contrastive(config: ContrastiveConfig, train_windows, *, val_windows=N
         music, motion = music_inputs(train_windows, config), train_windows.motion
         model.fit_input_stats(music, motion)
         accelerator = accelerator or _accelerator()
-        history = {"epoch": [], "loss": [], "temperature": [], "val_recall_at_1": [], "rvq_loss": []}
+        history = {"epoch": [], "loss": [], "temperature": [], "val_recall_at_1": [],
+                   "rvq_loss": []}
         gen = torch.Generator().manual_seed(tc.seed)
         start_epoch = 0
         opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-        if resume and checkpoint_dir and os.path.exists(os.path.join(checkpoint_dir, CHECKPOINT_STATE)):
+        if (resume and checkpoint_dir
+                and os.path.exists(os.path.join(checkpoint_dir, CHECKPOINT_STATE))):
             start_epoch, history = load_checkpoint(checkpoint_dir, model, opt, gen)
         elif config.rvq.epochs > 0:
-            history["rvq_loss"] = pretrain_rvq(model, motion, accelerator=accelerator, progress=progress)
+            history["rvq_loss"] = pretrain_rvq(model, motion, accelerator=accelerator,
+                                               progress=progress)
             opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-        same_music = train_windows.music_id * (int(train_windows.start.max()) + 1) + train_windows.start
+        same_music = (train_windows.music_id * (int(train_windows.start.max()) + 1)
+                      + train_windows.start)
         loader = _loader([music, motion, same_music], tc.batch_size, gen)
         pmodel, opt, loader = accelerator.prepare(model, opt, loader)
         val = val_windows.one_per_music() if val_windows is not None else None
@@ -194,11 +199,13 @@ def load_checkpoint(folder, model: ContrastiveModel, optimizer, generator: torch
         saved = json.loads(open(os.path.join(folder, CHECKPOINT_STATE)).read())
         tensors = load_file(os.path.join(folder, CHECKPOINT_WEIGHTS))
     except Exception as e:
-        raise ModelError(f"{folder}: could not read the training checkpoint ({type(e).__name__}: {e})") from None
+        raise ModelError(f"{folder}: could not read the training checkpoint "
+                         f"({type(e).__name__}: {e})") from None
     if saved["config"] != model.config.to_dict():
         raise ModelError(f"{folder}: checkpoint was trained with another config; expected "
                          f"{model.config.to_dict()}, found {saved['config']}")
-    model.load_state_dict({k[len("model/"):]: v for k, v in tensors.items() if k.startswith("model/")})
+    model.load_state_dict({k[len("model/"):]: v for k, v in tensors.items()
+                           if k.startswith("model/")})
     state: dict = {}
     for key, value in tensors.items():
         if key.startswith("opt/"):

@@ -138,9 +138,12 @@ def output_set(out, command: str):
 
 def public_path(path: str, tmp: str | None, out: str) -> str:
     """``path`` under the temporary folder ``tmp`` as it is (or would be) published under
-    ``out``."""
+    ``out``; a temporary sibling of ``out`` not yet made is named by its folder."""
     if tmp is not None and (path == tmp or path.startswith(tmp + os.sep)):
-        return os.path.join(out, os.path.relpath(path, tmp)).rstrip(os.sep + ".") or out
+        rel = os.path.relpath(path, tmp)
+        return out if rel == "." else os.path.join(out, rel)
+    if os.path.basename(path).startswith(f".{os.path.basename(out)}.tmp-"):
+        return os.path.dirname(path)
     return path
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from ..motion import MODEL_FPS
 
 
@@ -43,7 +42,8 @@ def evaluate_pipeline(pipeline, world, *, seed: int = 0, max_songs: int | None =
         if diffusion_only is not None:
             from ..diffusion.refine import refine
             rows["Diffusion only"].append(refine(None, gen.music_features, None, diffusion_only,
-                                                 seed=seed + i, use_retrieval=False, progress=progress))
+                                                 seed=seed + i, use_retrieval=False,
+                                                 progress=progress))
         beats.append(music_beats(song.audio, song.sr))
     pool = [it.motion.joints() for it in world]
     joints = {k: [m.joints() for m in v] for k, v in rows.items()}

@@ -11,7 +11,7 @@ from .. import profiles
 NOTEBOOK_THREADS = 2
 
 
-def setup_notebook(seed: int = 0, profile: str | None = None, quiet: bool = True) -> profiles.Profile:
+def setup_notebook(seed: int = 0, profile=None, quiet: bool = True) -> profiles.Profile:
     """Seed numpy/random/torch, fix threads and print precision, select inline PNG figures,
     silence known third-party warnings, switch off progress bars, and print one deterministic
     line naming the profile. Returns the ``Profile``."""

@@ -53,7 +53,10 @@ def source_fingerprint(*relative_paths: str) -> str:
     h = hashlib.sha256()
     for rel in relative_paths:
         p = pkg / rel
-        files = sorted(p.rglob("*.py")) if p.is_dir() else sorted(pkg.glob(rel)) if "*" in rel else [p]
+        if p.is_dir():
+            files = sorted(p.rglob("*.py"))
+        else:
+            files = sorted(pkg.glob(rel)) if "*" in rel else [p]
         for f in files:
             if f.exists():
                 h.update(str(f.relative_to(pkg)).encode() + b"\0" + f.read_bytes())

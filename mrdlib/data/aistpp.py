@@ -5,7 +5,7 @@ A motion pickle holds ``smpl_poses`` (T, 72) axis-angle, ``smpl_trans`` (T, 3) i
 
 Folder layout (the real dataset and ``data_stubs/aistpp``)::
 
-    motions/<seq>.pkl   wav/<music_id>.wav   splits/crossmodal_{train,val,test}.txt   ignore_list.txt
+    motions/<seq>.pkl  wav/<music_id>.wav  splits/crossmodal_{train,val,test}.txt  ignore_list.txt
 
 Sequence names follow ``g<GENRE>_s<BM|FM>_cAll_d<NN>_m<GENRE><k>_ch<NN>``.
 """
@@ -166,6 +166,7 @@ def paired_items(root, split: str, sr: int = 22050) -> list:
     """The sequences of one split as items like the synthetic world's songs: ``name``, ``audio``
     (mono float32 at ``sr``), ``sr`` and ``motion`` (resampled to 30 fps). Used by training."""
     from types import SimpleNamespace
+
     from ..audio import load_audio
     ds = AISTDataset(root)
     names = ds.names(split)

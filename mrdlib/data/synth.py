@@ -6,7 +6,8 @@ beats on musical beats, the motion graph needs transitions that can be smooth. S
 are generated from the same latents:
 
 - **style** (an AIST++ genre code): drum patterns, swing, timbres, bass and chords in the music
-  (``synth_music``); a vocabulary of moves and a manner (snap, posture) in the dance (``synth_dance``);
+  (``synth_music``); a vocabulary of moves and a manner (snap, posture) in the dance
+  (``synth_dance``);
 - **tempo** (80-140 BPM) and **beat phase**: the music's grid *is* the dance's key grid;
 - **energy** per bar: louder, busier bars and bigger moves;
 - **sections**: phrases of 2 or 4 bars; the music changes part (verse / chorus / break) and the
@@ -114,7 +115,8 @@ def _as_dancer(dancer, seed) -> sd.Dancer:
         return dancer
     if isinstance(dancer, (int, np.integer)) and dancer >= 0:
         return sd.Dancer.sample(int(dancer))
-    raise DataError(f"dancer: expected None, a non-negative dancer id or a Dancer, found {dancer!r}")
+    raise DataError(f"dancer: expected None, a non-negative dancer id or a Dancer, "
+                    f"found {dancer!r}")
 
 
 def make_song(style: str, seconds: float, seed: int, *, tempo_bpm: float | None = None,
@@ -169,7 +171,7 @@ def _make_song(style, seconds, seed, tempo_bpm, sr, fps, dancer, audio=None) -> 
     return SynthSong(name, audio, int(sr), motion, latents)
 
 
-# ---- datasets --------------------------------------------------------------------------------------
+# ---- datasets ------------------------------------------------------------------------------------
 @dataclass
 class SynthDataset:
     """Songs with dances, split by song (every dancer of one song is in the same split).
@@ -241,7 +243,7 @@ def make_dataset(n_songs: int, seconds: float, seed: int, *, fps: float = 30,
     return SynthDataset(items, int(seed))
 
 
-# ---- stubs ----------------------------------------------------------------------------------------
+# ---- stubs ---------------------------------------------------------------------------------------
 STUB_SR = 16000
 STUB_SECONDS = 8.0
 _STUB_SEED = 2024
@@ -268,6 +270,7 @@ def latents_json(latents: dict) -> dict:
 def write_wav(path, audio: np.ndarray, sr: int) -> None:
     """16-bit PCM mono wav (atomic; deterministic bytes)."""
     import wave
+
     from ..io_utils import atomic_path
     pcm = np.round(np.clip(audio, -1.0, 1.0) * 32767).astype("<i2")
     with atomic_path(path, suffix=".wav") as tmp:
@@ -319,9 +322,9 @@ def write_stubs(root) -> list:
             write_wav(os.path.join(root, rel), song.audio, STUB_SR)
             written.append(rel)
             lat_music[music] = {k2: lat_seq[name][k2] for k2 in
-                                ("style", "tempo_bpm", "beat_period", "beat_times", "downbeat_times",
-                                 "bar_start", "bar_energy", "section_type", "sections", "key_midi",
-                                 "seed", "seconds")}
+                                ("style", "tempo_bpm", "beat_period", "beat_times",
+                                 "downbeat_times", "bar_start", "bar_energy", "section_type",
+                                 "sections", "key_midi", "seed", "seconds")}
     for split in SPLITS:
         rel = f"aistpp/splits/crossmodal_{split}.txt"
         atomic_write_text(os.path.join(root, rel), "\n".join(sorted(splits[split])) + "\n")
@@ -393,14 +396,16 @@ def read_checksums(root) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m mrdlib.data.synth",
                                 description="The synthetic dance world: regenerate data_stubs/.")
-    p.add_argument("--write-stubs", metavar="ROOT", help="write the AIST++/FineDance stubs under ROOT")
+    p.add_argument("--write-stubs", metavar="ROOT",
+                   help="write the AIST++/FineDance stubs under ROOT")
     args = p.parse_args(argv)
     if not args.write_stubs:
         p.print_help()
         return 2
     paths = write_stubs(args.write_stubs)
     total = sum(os.path.getsize(os.path.join(args.write_stubs, x)) for x in paths)
-    print(f"wrote {len(paths)} files ({total / 1e6:.2f} MB) and {CHECKSUMS} under {args.write_stubs}")
+    print(f"wrote {len(paths)} files ({total / 1e6:.2f} MB) and {CHECKSUMS} "
+          f"under {args.write_stubs}")
     return 0
 
 

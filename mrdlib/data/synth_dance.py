@@ -7,7 +7,8 @@ Between two keys the pose follows an ease curve with zero velocity and accelerat
 so every joint stops at a key: the dance's kinematic beats (local minima of the mean joint speed,
 Bailando's BAS) fall on the music's beats, shifted only by the dancer's timing lag and jitter.
 
-    pose(t) = K_i + (K_{i+1} - K_i) s(u) + lift_k sin^2(pi s_k) L        u = (t - tau_i) / (tau_{i+1} - tau_i)
+    pose(t) = K_i + (K_{i+1} - K_i) s(u) + lift_k sin^2(pi s_k) L
+          u = (t - tau_i) / (tau_{i+1} - tau_i)
 
 ``s`` is smootherstep of a "snap"-delayed ``u`` (a style/dancer holds a pose, then hits the next),
 ``L`` the lift of the swing leg on the beat-level *support track* (index k). Each support interval
@@ -20,9 +21,9 @@ two-bone IK are textbook character-animation techniques; the code is written for
 
 Glossary: ``T`` frames, ``K`` keys, 24 SMPL joints, Euler angles (x, y, z) in radians with local
 rotation ``R = Rx(x) Ry(y) Rz(z)`` (z applied first). In SMPL's rest frame +x is the body's left,
-+z its front, y up: hip x < 0 swings the leg forward, knee x > 0 bends it, spine x > 0 bends forward,
-left shoulder z < 0 lowers the left arm from the T-pose, left elbow y < 0 bends the forearm forward
-(the right side mirrors: y and z change sign).
++z its front, y up: hip x < 0 swings the leg forward, knee x > 0 bends it, spine x > 0 bends
+forward, left shoulder z < 0 lowers the left arm from the T-pose, left elbow y < 0 bends the
+forearm forward (the right side mirrors: y and z change sign).
 """
 from __future__ import annotations
 
@@ -41,7 +42,8 @@ _SHORT = {"pelvis": "pelvis", "lhip": "left_hip", "rhip": "right_hip", "spine1":
           "lsh": "left_shoulder", "rsh": "right_shoulder", "lelb": "left_elbow",
           "relb": "right_elbow", "lwri": "left_wrist", "rwri": "right_wrist"}
 J = {k: _J[v] for k, v in _SHORT.items()}
-L_ANKLE, R_ANKLE, L_TOE, R_TOE = _J["left_ankle"], _J["right_ankle"], _J["left_foot"], _J["right_foot"]
+L_ANKLE, R_ANKLE, L_TOE, R_TOE = (_J["left_ankle"], _J["right_ankle"], _J["left_foot"],
+                                  _J["right_foot"])
 _LEG_PAIRS = ((J["lhip"], J["rhip"]), (J["lknee"], J["rknee"]))
 _MIRROR_SIGN = np.array([1.0, -1.0, -1.0])
 
@@ -115,7 +117,8 @@ class Move:
 
     def mirrored(self) -> "Move":
         swap = {"L": "R", "R": "L", "B": "B"}
-        return replace(self, keys=mirror_pose(self.keys), support=tuple(swap[s] for s in self.support),
+        return replace(self, keys=mirror_pose(self.keys),
+                       support=tuple(swap[s] for s in self.support),
                        turn=tuple(-t for t in self.turn))
 
 
@@ -146,8 +149,8 @@ class DanceStyle:
 def _br_moves():
     guard = ((-0.6, 0, 0.3), (0, -1.2, 0))
     k0 = _bounce(-0.25, 0.5, spine1=(0.15, 0, 0), arms=((-0.3, 0, 0.5), (0, -0.5, 0)))
-    cross = pose(lhip=(-0.45, 0, -0.22), lknee=(0.15, 0, 0), rknee=(0.2, 0, 0), spine1=(0.25, 0.2, 0),
-                 arms=((-0.9, 0, 0.2), (0, -0.9, 0)))
+    cross = pose(lhip=(-0.45, 0, -0.22), lknee=(0.15, 0, 0), rknee=(0.2, 0, 0),
+                 spine1=(0.25, 0.2, 0), arms=((-0.9, 0, 0.2), (0, -0.9, 0)))
     kick0 = _bounce(-0.15, 0.35, arms=guard)
     kick = pose(lhip=(-1.0, 0, 0.05), lknee=(0.05, 0, 0), rknee=(0.15, 0, 0), spine1=(-0.1, 0, 0),
                 rsh=(-0.7, 0, 0), lsh=(0.5, 0, 0), arms=guard)
@@ -161,7 +164,8 @@ def _br_moves():
               lift_knee=1.3),
         _move("br_kick", [kick0, kick, kick0, mirror_pose(kick)], "LLRR", [0.4] * 4, affinity=1),
         _move("br_bounce", [down, up, down, up], "LRLR", [0.8] * 4, lift_knee=1.3, affinity=2),
-        _move("br_turn", [tuck, tuck + pose(spine1=(0, 0.2, 0)), tuck, tuck + pose(spine1=(0, -0.2, 0))],
+        _move("br_turn",
+              [tuck, tuck + pose(spine1=(0, 0.2, 0)), tuck, tuck + pose(spine1=(0, -0.2, 0))],
               "LRLR", [0.6] * 4, [q, q, q, q], affinity=1),
     )
 
@@ -196,8 +200,8 @@ def _js_moves():
     step = second + pose(lhip=(0, 0, 0.25), spine1=(0, 0, -0.1))
     high = pose(arms=((0, 0, 2.0), (0, 0.2, 0)), spine1=(-0.1, 0, 0))
     prep = _bounce(-0.3, 0.5, arms=((-1.1, 0, 0.5), (0, -0.9, 0)))
-    passe = pose(lhip=(-0.9, -0.5, 0.5), lknee=(1.6, 0, 0), rknee=(-0.2, 0, 0), spine1=(-0.05, 0, 0),
-                 arms=((-1.3, 0, 0.6), (0, -1.2, 0)))
+    passe = pose(lhip=(-0.9, -0.5, 0.5), lknee=(1.6, 0, 0), rknee=(-0.2, 0, 0),
+                 spine1=(-0.05, 0, 0), arms=((-1.3, 0, 0.6), (0, -1.2, 0)))
     plie = _bounce(-0.35, 0.6, arms=((-0.4, 0, 0.2), (0, -0.3, 0)))
     rise = pose(legs=(0.1, -0.2), arms=((0, 0, 2.5), (0, 0.3, 0)), spine1=(-0.15, 0, 0),
                 head=(-0.2, 0, 0))
@@ -226,7 +230,8 @@ def _lo_moves():
     close = pose(arms=swing)
     back = pose(lhip=(0.3, 0, 0), rhip=(-0.1, 0, 0), lsh=(0.6, 0, 0), rsh=(-0.8, 0, 0), arms=swing)
     return (
-        _move("lo_point", [point_r, mirror_pose(point_r), both_up, lock], "LRLR", [0.3, 0.3, 0.5, 0.5]),
+        _move("lo_point", [point_r, mirror_pose(point_r), both_up, lock], "LRLR",
+              [0.3, 0.3, 0.5, 0.5]),
         _move("lo_lock", [lock_in, lock_out] * 4, "B" * 8, r=2.0, affinity=1),
         _move("lo_knee_drop", [stand, drop, stand, half], "BBBB", affinity=2),
         _move("lo_scooby", [close, fwd, close, back], "LRLR", [0.8] * 4, lift_hip=0.15,
@@ -280,7 +285,8 @@ class Dancer:
                        head=(rng.normal(0, 0.05), 0, rng.normal(0, 0.05)),
                        arms=((rng.normal(0, 0.08), 0, rng.normal(0, 0.1)),
                              (0, -abs(rng.normal(0, 0.25)), 0)),
-                       lhip=(0, 0, abs(rng.normal(0, 0.03))), rhip=(0, 0, -abs(rng.normal(0, 0.03))),
+                       lhip=(0, 0, abs(rng.normal(0, 0.03))),
+                       rhip=(0, 0, -abs(rng.normal(0, 0.03))),
                        legs=(-abs(rng.normal(0, 0.05)), abs(rng.normal(0, 0.1))))
         pref = {code: rng.dirichlet(np.full(len(style.moves), 3.0))
                 for code, style in sorted(DANCE_STYLES.items())}
@@ -304,7 +310,8 @@ class Choreography:
     mirrored: np.ndarray
 
     def labels(self, style: DanceStyle) -> list:
-        return [style.moves[i].name + ("~" if m else "") for i, m in zip(self.move_index, self.mirrored)]
+        return [style.moves[i].name + ("~" if m else "")
+                for i, m in zip(self.move_index, self.mirrored)]
 
 
 def choreograph(style: DanceStyle, dancer: Dancer, section_type, phrase_index, rng) -> Choreography:
@@ -415,7 +422,8 @@ def build_keys(style: DanceStyle, dancer: Dancer, choreo: Choreography, bar_star
     tau = np.concatenate(taus)
     # timing habit: a constant lag plus per-key jitter, kept well inside each interval
     gap = np.diff(tau).min()
-    tau = tau + dancer.lag + np.clip(rng.normal(0.0, dancer.jitter, len(tau)), -0.2 * gap, 0.2 * gap)
+    tau = tau + dancer.lag + np.clip(rng.normal(0.0, dancer.jitter, len(tau)),
+                                     -0.2 * gap, 0.2 * gap)
     support_key = np.concatenate(is_sup)
     n_sup = int(support_key.sum())
     support = np.asarray(sup[: n_sup - 1])
@@ -500,7 +508,7 @@ def _plant_second_foot(mats: np.ndarray, sup: np.ndarray, planted: np.ndarray, s
     ankles = local[:, [L_ANKLE, R_ANKLE]]                                    # (T, 2, 3)
     f = np.arange(n)
     start = np.where(both & ~np.concatenate([[False], both[:-1]]), f, 0)
-    np.maximum.accumulate(start, out=start)                                  # first frame of each B run
+    np.maximum.accumulate(start, out=start)                        # first frame of each B run
     other = 1 - planted
     offset = ankles[start, other[start]] - ankles[start, planted[start]]
     fb = f[both]

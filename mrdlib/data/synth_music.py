@@ -315,7 +315,8 @@ def drum_samples(style: MusicStyle, sr: int, seed: int) -> dict:
     t = t_of(1.2)
     ride_partials = (1.0, 1.48, 2.21, 2.87, 3.63)
     ride = sum(np.sin(2 * np.pi * 420.0 * r * t + k) for k, r in enumerate(ride_partials))
-    ride = (ride / len(ride_partials) + 0.2 * np.diff(noise(len(t)), prepend=0.0)) * np.exp(-t / 0.4)
+    ride = ((ride / len(ride_partials) + 0.2 * np.diff(noise(len(t)), prepend=0.0))
+            * np.exp(-t / 0.4))
     return {"kick": kick, "snare": snare, "clap": clap, "hat": hat(style.hat_decay),
             "open": hat(0.16), "ride": ride}
 
@@ -357,7 +358,8 @@ def render_music(style: MusicStyle, score: Score, sr: int, seed: int) -> np.ndar
         ct = bar_t[list(part.chord_steps)]
         for v in range(3):
             voices[f"chord{v}"].add(ct, style.chord_len * p,
-                                    _midi_hz(root + style.chord_octave + tones[v + (len(tones) > 3)]),
+                                    _midi_hz(root + style.chord_octave
+                                             + tones[v + (len(tones) > 3)]),
                                     style.gains["chord"] * (0.5 + 0.5 * e))
     n = int(round(score.seconds * sr))
     out = np.zeros(n)

@@ -15,12 +15,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..audio import BEAT_COLUMN
+from ..audio import SPECTROGRAM_SR as SPEC_SR
 from ..errors import DataError
 from ..motion import MODEL_FPS, MOTION_DIM
+from ..windows import audio_slices, starts_inside
 
 N_BEAT_FEATURES = 3
-from ..audio import BEAT_COLUMN, SPECTROGRAM_SR as SPEC_SR
-from ..windows import audio_slices, starts_inside
 
 
 @dataclass(frozen=True)
@@ -86,7 +87,8 @@ class WindowSet:
                   if isinstance(getattr(self, f.name), np.ndarray)}
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, names=np.asarray(self.names, dtype=str), fps=np.float64(self.fps), **arrays)
+                np.savez(fh, names=np.asarray(self.names, dtype=str), fps=np.float64(self.fps),
+                         **arrays)
 
     @classmethod
     def load(cls, path) -> "WindowSet":
@@ -119,16 +121,16 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
     window = int(round(window_s * fps)) // multiple_of * multiple_of
     stride = int(round(stride_s * fps))
     if window < multiple_of:
-        raise DataError(f"paired_windows: window_s={window_s} gives {window} frames; expected at least "
-                        f"{multiple_of}")
+        raise DataError(f"paired_windows: window_s={window_s} gives {window} frames; "
+                        f"expected at least {multiple_of}")
     features: dict[str, tuple[int, np.ndarray, np.ndarray, np.ndarray | None]] = {}
     out = {k: [] for k in ("motion", "music", "beats", "seq", "music_id", "start", "audio")}
     names = []
     for s, item in enumerate(items):
         for attr in ("audio", "sr", "motion"):
             if not hasattr(item, attr):
-                raise DataError(f"paired_windows: item {s} has no .{attr}; expected SynthSong-like items "
-                                f"with .audio, .sr, .motion, .name")
+                raise DataError(f"paired_windows: item {s} has no .{attr}; expected "
+                                f"SynthSong-like items with .audio, .sr, .motion, .name")
         names.append(str(getattr(item, "name", f"seq{s}")))
         audio = np.asarray(item.audio, dtype=np.float32)
         key = hashlib.sha256(audio.tobytes() + str(item.sr).encode()).hexdigest()
@@ -152,8 +154,10 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
             if with_audio:
                 out["audio"].append(audio_slices(wav16, [st], window, SPEC_SR, fps)[0])
     if not out["motion"]:
-        raise DataError(f"paired_windows: no window of {window_s} s fits in any of the {len(items)} items")
-    ws = WindowSet(np.stack(out["motion"]).astype(np.float32), np.stack(out["music"]).astype(np.float32),
+        raise DataError(f"paired_windows: no window of {window_s} s fits in any of the "
+                        f"{len(items)} items")
+    ws = WindowSet(np.stack(out["motion"]).astype(np.float32),
+                   np.stack(out["music"]).astype(np.float32),
                    np.stack(out["beats"]).astype(np.float32), np.asarray(out["seq"], np.int64),
                    np.asarray(out["music_id"], np.int64), np.asarray(out["start"], np.int64),
                    tuple(names), float(fps),

@@ -15,7 +15,8 @@ Modules, one job each::
     longform   EDGE's long-form windows, overlap constraint, stitching
     refine     generate() for windows, refine(motion_mg, music, candidates, model) -> motion_diff
     data       training windows from a dataset with retrieved candidates
-    zoo        diffusion(profile): the cached / deterministically trained course model
+
+The cached, deterministically trained course model is ``mrdlib.course.zoo.diffusion(profile)``.
 """
 from __future__ import annotations
 

@@ -3,9 +3,9 @@
 For every training window (motion, music, beats) the top-k *other* dances are retrieved with the
 contrastive model (music embedding of the window against the motion embeddings of all windows),
 excluding every window of the same song (its own sequence and the other dancers on the same
-music), so the model cannot learn to copy the answer (ALGORITHMS.md sec. 3, "Retrieval in
-training"). Candidates are stored as frozen-encoder tokens: the encoder never trains, so encoding
-once is the same as encoding per step, and much cheaper.
+music), so the model cannot learn to copy the answer. Candidates are stored as frozen-encoder
+tokens: the encoder never trains, so encoding once is the same as encoding per step, and much
+cheaper.
 """
 from __future__ import annotations
 
@@ -61,7 +61,8 @@ def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNorma
 
     ``retrieval=False`` (the diffusion-only baseline) skips the candidates."""
     if len(windows) <= k:
-        raise DataError(f"training_data: need more than k={k} windows to retrieve from, found {len(windows)}")
+        raise DataError(f"training_data: need more than k={k} windows to retrieve from, "
+                        f"found {len(windows)}")
     motion = np.asarray(windows.motion, np.float32)
     normalizer = normalizer or MotionNormalizer().fit(motion)
     music = np.asarray(windows.music, np.float32)
@@ -73,11 +74,13 @@ def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNorma
         song = np.asarray(windows.music_id)
         idx, _ = retrieve(emb, bank, k, exclude=(song, song))       # (N, K), own song excluded
         if (idx < 0).any():
-            raise DataError("training_data: some windows have fewer than k candidates from other songs")
+            raise DataError("training_data: some windows have fewer than k candidates from "
+                            "other songs")
         enc = encode_in_batches(contrastive_model.motion_encoder, motion)   # (N, W/4, C)
         cands = enc[torch.as_tensor(idx)]                                     # (N, K, W/4, C)
     flat = music.reshape(-1, music.shape[-1])
-    data = TrainingData(torch.as_tensor(normalizer.transform(motion)).float(), torch.as_tensor(music),
+    data = TrainingData(torch.as_tensor(normalizer.transform(motion)).float(),
+                        torch.as_tensor(music),
                         torch.as_tensor(np.asarray(windows.beats, np.float32)), cands,
                         torch.as_tensor(emb), np.asarray(windows.seq))
     return data, normalizer, flat.mean(0), flat.std(0) + 1e-6

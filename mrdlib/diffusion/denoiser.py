@@ -83,7 +83,8 @@ class Denoiser(nn.Module):
         self.time_mlp = nn.Sequential(nn.Linear(d, 4 * d), nn.Mish())
         self.to_film = nn.Linear(4 * d, d)
         self.to_time_tokens = nn.Linear(4 * d, 2 * d)
-        self.cond_to_film = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.SiLU(), nn.Linear(d, d))
+        self.cond_to_film = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.SiLU(),
+                                          nn.Linear(d, d))
         self.layers = nn.ModuleList([DecoderLayer(cfg) for _ in range(cfg.layers)])
         self.norm_out = nn.LayerNorm(d)
         self.output = nn.Linear(d, cfg.motion_dim)
@@ -93,10 +94,10 @@ class Denoiser(nn.Module):
             raise ValueError(f"Denoiser: expected x_t of shape (B, T, {self.cfg.motion_dim}), "
                              f"found {tuple(x_t.shape)}")
         B = x_t.shape[0]
-        t_hidden = self.time_mlp(sinusoidal_embedding(t, self.cfg.d))                  # (B, 4d)
-        f = self.to_film(t_hidden) + self.cond_to_film(film)                           # (B, d)
-        time_tokens = self.to_time_tokens(t_hidden).view(B, 2, self.cfg.d)             # (B, 2, d)
-        memory = torch.cat([memory, time_tokens], dim=1)                               # (B, M + 2, d)
+        t_hidden = self.time_mlp(sinusoidal_embedding(t, self.cfg.d))              # (B, 4d)
+        f = self.to_film(t_hidden) + self.cond_to_film(film)                       # (B, d)
+        time_tokens = self.to_time_tokens(t_hidden).view(B, 2, self.cfg.d)         # (B, 2, d)
+        memory = torch.cat([memory, time_tokens], dim=1)                           # (B, M + 2, d)
         x = self.input(x_t)
         for layer in self.layers:
             x = layer(x, memory, f)

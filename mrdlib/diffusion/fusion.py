@@ -1,5 +1,5 @@
 """Multi-condition pairwise fusion (the paper's Sec. 3.3 contribution; its exact form is
-unpublished, this is the design of ALGORITHMS.md section 3).
+unpublished, this design is ours).
 
 Four conditions, each projected to width d and tagged with a learned type embedding:
 
@@ -96,11 +96,13 @@ class PairwiseFusion(nn.Module):
         self.norm_q = nn.ModuleList([nn.ModuleDict({c: nn.LayerNorm(d) for c in CONDITIONS})
                                      for _ in range(cfg.layers)])
         self.norm_kv = nn.ModuleList([nn.LayerNorm(d) for _ in range(cfg.layers)])
-        self.attn = nn.ModuleList([nn.ModuleDict({c: Attention(d, cfg.heads, cfg.dropout) for c in CONDITIONS})
+        self.attn = nn.ModuleList([nn.ModuleDict({c: Attention(d, cfg.heads, cfg.dropout)
+                                                  for c in CONDITIONS})
                                    for _ in range(cfg.layers)])
         self.norm_ff = nn.ModuleList([nn.ModuleDict({c: nn.LayerNorm(d) for c in CONDITIONS})
                                       for _ in range(cfg.layers)])
-        self.ff = nn.ModuleList([nn.ModuleDict({c: FeedForward(d, cfg.ff, cfg.dropout) for c in CONDITIONS})
+        self.ff = nn.ModuleList([nn.ModuleDict({c: FeedForward(d, cfg.ff, cfg.dropout)
+                                                for c in CONDITIONS})
                                  for _ in range(cfg.layers)])
         self.norm_out = nn.LayerNorm(d)
 
@@ -127,19 +129,23 @@ class PairwiseFusion(nn.Module):
         frame_pos = sinusoidal_embedding(torch.arange(T, device=device), d)                 # (T, d)
         out = {}
         for name in ("music", "beats"):
-            out[name] = self._content(name, conds.get(name), B, T, drop.get(name), device) + frame_pos
+            out[name] = (self._content(name, conds.get(name), B, T, drop.get(name), device)
+                         + frame_pos)
         cand = conds.get("candidates")
         K, N = cfg.n_candidates, -(-T // cfg.candidate_stride)
         if cand is not None:
             if cand.dim() != 4 or cand.shape[1] != K or cand.shape[3] != cfg.candidate_dim:
-                raise ValueError(f"candidates: expected (B, {K}, N, {cfg.candidate_dim}) encoded tokens, "
-                                 f"found {tuple(cand.shape)}")
+                raise ValueError(f"candidates: expected (B, {K}, N, {cfg.candidate_dim}) encoded "
+                                 f"tokens, found {tuple(cand.shape)}")
             N = cand.shape[2]
             # the frozen encoder's tokens have no fixed scale: standardise each token first
-            cand = nn.functional.layer_norm(cand.reshape(B, K * N, cfg.candidate_dim), (cfg.candidate_dim,))
-        tok_pos = sinusoidal_embedding(torch.arange(N, device=device) * cfg.candidate_stride, d)  # (N, d)
-        pos = (tok_pos[None] + self.rank_emb[:, None]).reshape(K * N, d)                         # (K N, d)
-        out["candidates"] = self._content("candidates", cand, B, K * N, drop.get("candidates"), device) + pos
+            cand = nn.functional.layer_norm(cand.reshape(B, K * N, cfg.candidate_dim),
+                                            (cfg.candidate_dim,))
+        # (N, d) token positions, then (K N, d) with the rank embeddings
+        tok_pos = sinusoidal_embedding(torch.arange(N, device=device) * cfg.candidate_stride, d)
+        pos = (tok_pos[None] + self.rank_emb[:, None]).reshape(K * N, d)
+        out["candidates"] = (self._content("candidates", cand, B, K * N, drop.get("candidates"),
+                                           device) + pos)
         emb = conds.get("music_emb")
         out["music_emb"] = self._content("music_emb", None if emb is None else emb[:, None], B, 1,
                                          drop.get("music_emb"), device)
@@ -148,14 +154,16 @@ class PairwiseFusion(nn.Module):
         return out
 
     # ---- pairwise attention ----------------------------------------------------------------
-    def forward(self, conds: dict, drop: dict | None = None, return_weights: bool = False) -> FusionOutput:
+    def forward(self, conds: dict, drop: dict | None = None,
+                return_weights: bool = False) -> FusionOutput:
         h = self.tokens(conds, drop)
         weights = {}
         for layer in range(self.cfg.layers):
             kv_norm = {c: self.norm_kv[layer](h[c]) for c in CONDITIONS}
             new = {}
             for c in CONDITIONS:
-                others = torch.cat([kv_norm[o] for o in CONDITIONS if o != c], dim=1)   # (B, M - N_c, d)
+                # the other conditions' tokens, (B, M - N_c, d)
+                others = torch.cat([kv_norm[o] for o in CONDITIONS if o != c], dim=1)
                 want = return_weights and layer == self.cfg.layers - 1
                 y = self.attn[layer][c](self.norm_q[layer][c](h[c]), others, return_weights=want)
                 if want:
@@ -179,7 +187,7 @@ def condition_attention_matrix(out: FusionOutput) -> torch.Tensor:
     sizes = {c: out.segments[c].stop - out.segments[c].start for c in CONDITIONS}
     mat = torch.zeros(len(CONDITIONS), len(CONDITIONS))
     for i, c in enumerate(CONDITIONS):
-        w = out.weights[c].mean(dim=(0, 1, 2))                                              # (M - N_c,)
+        w = out.weights[c].mean(dim=(0, 1, 2))                          # (M - N_c,)
         start = 0
         for j, o in enumerate(CONDITIONS):
             if o == c:

@@ -17,9 +17,11 @@ from torch import nn
 
 
 def sinusoidal_embedding(x: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
-    """(...,) scalars -> (..., dim) ``[sin(x w_i), cos(x w_i)]``, ``w_i = max_period^(-i / (dim/2))``."""
+    """(...,) scalars -> (..., dim) ``[sin(x w_i), cos(x w_i)]``,
+    ``w_i = max_period^(-i / (dim/2))``."""
     half = dim // 2
-    freqs = torch.exp(-math.log(max_period) * torch.arange(half, device=x.device, dtype=torch.float32) / half)
+    freqs = torch.exp(-math.log(max_period)
+                      * torch.arange(half, device=x.device, dtype=torch.float32) / half)
     angles = x.float()[..., None] * freqs
     emb = torch.cat([angles.sin(), angles.cos()], dim=-1)
     if dim % 2:

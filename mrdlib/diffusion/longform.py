@@ -13,14 +13,14 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..windows import starts_covering
-
 from .. import rotations as rot
 from ..motion import CONTACT_SLICE, N_JOINTS, ROT_SLICE
+from ..windows import starts_covering
 
 
 def overlap_constraint(x: torch.Tensor, hop: int) -> torch.Tensor:
-    """x[i, :W-hop] <- x[i-1, hop:] for i >= 1 (sequentially, so the constraint chains)   # EDGE long form."""
+    """x[i, :W-hop] <- x[i-1, hop:] for i >= 1 (sequentially, so the constraint chains); EDGE's
+    long form."""
     x = x.clone()
     keep = x.shape[1] - hop
     for i in range(1, x.shape[0]):
@@ -42,7 +42,8 @@ def seam_frames(n_frames: int, window: int) -> np.ndarray:
 
 
 def crossfade_weights(n: int) -> np.ndarray:
-    """(n,) weights of the *later* window across an overlap of n frames, rising from 1/(n+1) to n/(n+1)."""
+    """(n,) weights of the *later* window across an overlap of n frames, rising from 1/(n+1) to
+    n/(n+1)."""
     return np.arange(1, n + 1) / (n + 1)
 
 
@@ -59,10 +60,13 @@ def stitch(windows: np.ndarray, starts, n_frames: int) -> np.ndarray:
             w = crossfade_weights(ov)[:, None]
             a, b = out[s:], nxt[:ov]
             mix = a * (1 - w) + b * w          # root, contacts (linear)
-            qa = rot.matrix_to_quaternion(rot.rotation_6d_to_matrix(a[:, ROT_SLICE].reshape(ov, N_JOINTS, 6)))
-            qb = rot.matrix_to_quaternion(rot.rotation_6d_to_matrix(b[:, ROT_SLICE].reshape(ov, N_JOINTS, 6)))
+            qa = rot.matrix_to_quaternion(
+                rot.rotation_6d_to_matrix(a[:, ROT_SLICE].reshape(ov, N_JOINTS, 6)))
+            qb = rot.matrix_to_quaternion(
+                rot.rotation_6d_to_matrix(b[:, ROT_SLICE].reshape(ov, N_JOINTS, 6)))
             q = rot.slerp(qa, qb, np.broadcast_to(w, (ov, N_JOINTS)))
-            mix[:, ROT_SLICE] = rot.matrix_to_6d(rot.quaternion_to_matrix(q)).reshape(ov, 6 * N_JOINTS)
+            mix[:, ROT_SLICE] = rot.matrix_to_6d(rot.quaternion_to_matrix(q)).reshape(
+                ov, 6 * N_JOINTS)
             out[s:] = mix
         out = np.concatenate([out, nxt[max(ov, 0):]])
     out = out[:n_frames]

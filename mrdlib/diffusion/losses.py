@@ -4,8 +4,8 @@
 
     L_simple  = E || x_0 - x0_hat ||^2                                   (x0 prediction, normalised)
     L_pos     = 1/N sum_t || FK(x_0)_t - FK(x0_hat)_t ||^2                (joint positions, metres)
-    L_vel     = 1/(N-1) sum_t || (x_0_{t+1} - x_0_t) - (x0hat_{t+1} - x0hat_t) ||^2   (non-contact dims)
-    L_contact = 1/(N-1) sum_t || (FK(x0_hat)_{t+1} - FK(x0_hat)_t) * b_hat_t ||^2       (feet only)
+    L_vel     = 1/(N-1) sum_t || (x_0_{t+1} - x_0_t) - (x0hat_{t+1} - x0hat_t) ||^2  (non-contact)
+    L_contact = 1/(N-1) sum_t || (FK(x0_hat)_{t+1} - FK(x0_hat)_t) * b_hat_t ||^2     (feet only)
 
 ``b_hat`` = the model's own predicted foot contacts > 0.95. FK runs on the *unnormalised*
 prediction (EDGE skipped the inverse normalisation; LODGE fixed it). Weights: ``LossWeights``.

@@ -37,7 +37,7 @@ class DiffusionConfig:
     guidance: float = 2.0            # classifier-free guidance weight w (EDGE: 2)
     cond_drop: float = 0.25          # per-condition drop probability in training (EDGE: 0.25)
     retrieval: bool = True           # False: the diffusion-only baseline (candidates always null)
-    precondition: bool = True        # x0_hat = linear MMSE denoiser + learned residual (EDGE: False)
+    precondition: bool = True        # x0_hat = linear denoiser + learned residual (EDGE: False)
     fusion: FusionConfig = field(default_factory=FusionConfig.tiny)
     denoiser: DenoiserConfig = field(default_factory=DenoiserConfig.tiny)
     loss_weights: LossWeights = field(default_factory=LossWeights)
@@ -48,8 +48,9 @@ class DiffusionConfig:
 
     @classmethod
     def paper(cls, **changes) -> "DiffusionConfig":
-        return dataclasses.replace(cls(window=150, n_train_steps=1000, sample_steps=50, precondition=False,
-                                       fusion=FusionConfig.paper(), denoiser=DenoiserConfig.paper()),
+        return dataclasses.replace(cls(window=150, n_train_steps=1000, sample_steps=50,
+                                       precondition=False, fusion=FusionConfig.paper(),
+                                       denoiser=DenoiserConfig.paper()),
                                    **changes)
 
     def to_dict(self) -> dict:
@@ -64,7 +65,8 @@ class DiffusionConfig:
             d["loss_weights"] = LossWeights(**d["loss_weights"])
             return cls(**d)
         except (KeyError, TypeError) as e:
-            raise ModelError(f"diffusion config: expected the fields of DiffusionConfig, found {e}") from None
+            raise ModelError(f"diffusion config: expected the fields of DiffusionConfig, "
+                             f"found {e}") from None
 
 
 class DiffusionModel(nn.Module):
@@ -72,29 +74,33 @@ class DiffusionModel(nn.Module):
 
     candidate_encoder: frozen module with ``encode_tokens(x (B, W, 151)) -> (B, W/4, C)`` (the
     contrastive motion encoder), not part of this model's state; music_embedder: callable
-    ``(N, W, 35) numpy -> (N, E)`` (the contrastive music embedding), also external.
+    ``embed(music (N, W, 35), audio (N, S) at 16 kHz or None) -> (N, E)`` with an attribute
+    ``reads_audio`` (True when it needs the audio; the contrastive music embedding, see
+    ``mrdlib.diffusion.data.contrastive_music_embedder``), also external.
     """
 
     def __init__(self, cfg: DiffusionConfig, normalizer: MotionNormalizer, *,
                  music_mean=None, music_std=None, candidate_encoder=None, music_embedder=None):
         super().__init__()
         if cfg.fusion.d != cfg.denoiser.d:
-            raise ModelError(f"DiffusionConfig: fusion width {cfg.fusion.d} must equal denoiser width "
-                             f"{cfg.denoiser.d}")
+            raise ModelError(f"DiffusionConfig: fusion width {cfg.fusion.d} must equal denoiser "
+                             f"width {cfg.denoiser.d}")
         self.cfg = cfg
         self.fusion = PairwiseFusion(cfg.fusion)
         self.denoiser = Denoiser(cfg.denoiser)
         self.schedule = Schedule.cosine(cfg.n_train_steps)
         self.normalizer = normalizer
         nm = cfg.fusion.music_dim
-        self.register_buffer("music_mean", torch.as_tensor(np.zeros(nm) if music_mean is None else music_mean,
-                                                           dtype=torch.float32))
-        self.register_buffer("music_std", torch.as_tensor(np.ones(nm) if music_std is None else music_std,
-                                                          dtype=torch.float32))
+        self.register_buffer("music_mean",
+                             torch.as_tensor(np.zeros(nm) if music_mean is None else music_mean,
+                                             dtype=torch.float32))
+        self.register_buffer("music_std",
+                             torch.as_tensor(np.ones(nm) if music_std is None else music_std,
+                                             dtype=torch.float32))
         # per-dimension mean / variance of the normalised training motion (for the linear denoiser)
         self.register_buffer("motion_mean", torch.zeros(cfg.denoiser.motion_dim))
         self.register_buffer("motion_var", torch.ones(cfg.denoiser.motion_dim))
-        if cfg.precondition:          # start as the linear denoiser; the network learns the residual
+        if cfg.precondition:        # start as the linear denoiser; the network learns the residual
             nn.init.zeros_(self.denoiser.output.weight)
             nn.init.zeros_(self.denoiser.output.bias)
         self._external = {"candidate_encoder": candidate_encoder, "music_embedder": music_embedder}
@@ -111,7 +117,8 @@ class DiffusionModel(nn.Module):
     def linear_denoiser(self, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         """The best *linear* guess of x_0 from x_t, per dimension (a Wiener filter):
 
-            x0_lin = mu + k_t (x_t - sqrt(abar_t) mu),   k_t = sqrt(abar_t) s^2 / (abar_t s^2 + 1 - abar_t)
+            x0_lin = mu + k_t (x_t - sqrt(abar_t) mu),
+               k_t = sqrt(abar_t) s^2 / (abar_t s^2 + 1 - abar_t)
 
         with mu, s^2 the training data's mean and variance. Near t = 0 it is the identity, at
         t = T the mean pose. With ``cfg.precondition`` the network predicts only the residual
@@ -166,11 +173,12 @@ class DiffusionModel(nn.Module):
     def null_condition(self, conds: dict) -> Conditioning:
         """Every condition replaced by its learned null (the unconditional branch of CFG)."""
         ref = next(v for v in conds.values() if v is not None)
-        drop = {c: torch.ones(ref.shape[0], dtype=torch.bool, device=ref.device) for c in CONDITIONS}
+        drop = {c: torch.ones(ref.shape[0], dtype=torch.bool, device=ref.device)
+                for c in CONDITIONS}
         return self.condition(conds, drop)
 
     def save(self, folder, meta: dict | None = None) -> None:
-        """Write ``folder/model.safetensors`` + ``folder/config.json`` (see ``train.save_model``)."""
+        """Write ``folder/model.safetensors`` + ``folder/config.json`` (see ``save_model``)."""
         save_model(folder, self, {"meta": meta or {}})
 
     def forward(self, x_t, t, cond: Conditioning | None = None, *, conds: dict | None = None,
@@ -192,7 +200,8 @@ class DiffusionModel(nn.Module):
 
 
 
-def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer, **kwargs) -> DiffusionModel:
+def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer,
+                 **kwargs) -> DiffusionModel:
     """A ``DiffusionModel`` whose initial weights depend on ``seed`` only (not on whatever used
     torch's global generator before), without disturbing that generator."""
     with torch.random.fork_rng():
@@ -205,8 +214,8 @@ MODEL_FILE = WEIGHTS_FILE               # EMA weights (what sampling uses)
 
 
 def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
-    return json.dumps({"diffusion": model.cfg.to_dict(), "normalizer": model.normalizer.state_dict(),
-                       **(extra or {})}, indent=1)
+    return json.dumps({"diffusion": model.cfg.to_dict(),
+                       "normalizer": model.normalizer.state_dict(), **(extra or {})}, indent=1)
 
 
 def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:

@@ -25,7 +25,8 @@ class Adan(torch.optim.Optimizer):
             raise ValueError(f"Adan: lr must be > 0, found {lr}")
         if not all(0 <= b < 1 for b in betas) or len(betas) != 3:
             raise ValueError(f"Adan: betas must be three numbers in [0, 1), found {betas}")
-        super().__init__(params, dict(lr=lr, betas=tuple(betas), eps=eps, weight_decay=weight_decay))
+        super().__init__(params, dict(lr=lr, betas=tuple(betas), eps=eps,
+                                      weight_decay=weight_decay))
 
     @torch.no_grad()
     def step(self, closure=None):

@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..audio import SPECTROGRAM_SR
 from ..errors import DataError
 from ..motion import MODEL_FPS, MOTION_DIM, ROOT_SLICE, ROT_SLICE, Motion
-from ..audio import SPECTROGRAM_SR
 from ..windows import audio_slices, slices_of, starts_covering
 from .fusion import CONDITIONS
 from .longform import guidance_ramp, overlap_constraint, stitch
@@ -40,7 +40,8 @@ def root_drift(vectors: np.ndarray, fps: float = MODEL_FPS) -> np.ndarray:
     DRIFT_SECONDS (edge-padded), so ``root - drift`` stays within a training window's range."""
     from scipy.ndimage import uniform_filter1d
     size = max(1, int(round(DRIFT_SECONDS * fps)))
-    return uniform_filter1d(np.asarray(vectors, np.float64)[:, _ROOT_XZ], size=size, axis=0, mode="nearest")
+    return uniform_filter1d(np.asarray(vectors, np.float64)[:, _ROOT_XZ], size=size, axis=0,
+                            mode="nearest")
 
 
 def _root_centre(model) -> np.ndarray:
@@ -54,7 +55,8 @@ def condition_pair(model, conds: dict) -> tuple[Conditioning, Conditioning]:
     ref = next(v for v in conds.values() if v is not None)
     B = ref.shape[0]
     both = {k: None if v is None else torch.cat([v, v]) for k, v in conds.items()}
-    null = torch.cat([torch.zeros(B, dtype=torch.bool), torch.ones(B, dtype=torch.bool)]).to(ref.device)
+    null = torch.cat([torch.zeros(B, dtype=torch.bool),
+                      torch.ones(B, dtype=torch.bool)]).to(ref.device)
     c = model.condition(both, {name: null for name in CONDITIONS})
     return c.repeat_rows(torch.arange(B)), c.repeat_rows(torch.arange(B, 2 * B))
 
@@ -115,8 +117,7 @@ def _check_inputs(motion_mg, music, candidates):
 
 def beats_from_music(music: np.ndarray) -> np.ndarray:
     """(T, 3) beat features from the one-hot beat column of EDGE's features (the last one)."""
-    from ..audio import beat_features
-    from ..audio import BEAT_COLUMN
+    from ..audio import BEAT_COLUMN, beat_features
     beat_times = np.flatnonzero(music[:, BEAT_COLUMN] > 0.5) / MODEL_FPS
     return beat_features(beat_times, len(music), fps=MODEL_FPS)
 
@@ -141,17 +142,20 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     switches the half-overlap constraint off (windows denoised independently, then only
     crossfaded: for showing what the constraint buys).
     Windows of ``model.cfg.window`` frames, hop W/2, denoised jointly (the half-overlap
-    constraint after every step but the last; the final overlaps are crossfaded / slerped) ``chunk_windows`` at a time
-    (memory bounded by the chunk, not the song; chunk j starts with chunk j-1's last clean window,
-    re-noised at every step, so the half-overlap constraint crosses chunk borders).
+    constraint after every step but the last; the final overlaps are crossfaded / slerped)
+    ``chunk_windows`` at a time (memory bounded by the chunk, not the song; chunk j starts with
+    chunk j-1's last clean window, re-noised at every step, so the half-overlap constraint crosses
+    chunk borders).
     """
     music = np.asarray(music, np.float32)
-    candidates = None if (candidates is None or not use_retrieval) else np.asarray(candidates, np.float32)
+    candidates = (None if (candidates is None or not use_retrieval)
+                  else np.asarray(candidates, np.float32))
     _check_inputs(motion_mg, music, candidates)
     K = model.cfg.fusion.n_candidates
     if candidates is not None:
         if candidates.shape[1] < K:
-            raise DataError(f"refine: the model takes K={K} candidates per frame, found {candidates.shape[1]}")
+            raise DataError(f"refine: the model takes K={K} candidates per frame, "
+                            f"found {candidates.shape[1]}")
         candidates = candidates[:, :K]                   # stage 1 ranks them: keep the best K
     if not use_retrieval:
         strength = 1.0
@@ -186,7 +190,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     gen = torch.Generator().manual_seed(seed + 1)
     from ..progress import track
     chunks, a = [], 0
-    while a < n:                                         # [lo, b): chunk j re-uses chunk j-1's last window
+    while a < n:                       # [lo, b): chunk j re-uses chunk j-1's last window
         b = min(n, a + chunk_windows) if a == 0 else min(n, a + chunk_windows - 1)
         chunks.append((a if a == 0 else a - 1, b))
         a = b
@@ -197,7 +201,8 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
             "music": torch.as_tensor(mus_w[sl]),
             "beats": torch.as_tensor(beat_w[sl]),
             "music_emb": None if emb_w is None else torch.as_tensor(emb_w[sl]),
-            "candidates": None if cand_w is None else model.encode_candidates(torch.as_tensor(cand_w[sl])),
+            "candidates": (None if cand_w is None
+                           else model.encode_candidates(torch.as_tensor(cand_w[sl]))),
         }
         known = done[-1][-1] if done else None          # (W, 151) clean, normalised
         known_noise = torch.randn((W, MOTION_DIM), generator=gen)
@@ -211,8 +216,9 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
             # every window, so the stitch crossfades the two instead.
             return overlap_constraint(x, H) if constrain and t_next >= 0 else x
 
-        x = generate(model, conds, steps=steps, eta=eta, guidance=guidance, guidance_start=guidance_start,
-                     seed=seed + lo, x_start=None if start_w is None else start_w[sl], strength=strength,
+        x = generate(model, conds, steps=steps, eta=eta, guidance=guidance,
+                     guidance_start=guidance_start, seed=seed + lo,
+                     x_start=None if start_w is None else start_w[sl], strength=strength,
                      after_step=after_step, progress=False)
         done.append(x if known is None else x[1:])
     x = torch.cat(done)                                  # (n, W, 151) normalised
@@ -220,7 +226,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     vec = stitch(raw, starts, T)
     if smooth_frames > 0:     # a small model leaves frame-to-frame residual noise: low-pass it
         from scipy.ndimage import gaussian_filter1d
-        body = slice(ROOT_SLICE.start, ROT_SLICE.stop)              # root and rotations, not contacts
+        body = slice(ROOT_SLICE.start, ROT_SLICE.stop)        # root and rotations, not contacts
         vec[:, body] = gaussian_filter1d(vec[:, body], smooth_frames, axis=0, mode="nearest")
     if drift is not None:
         vec[:, _ROOT_XZ] += drift.astype(vec.dtype)                   # back on stage 1's path

@@ -80,8 +80,8 @@ def guided_x0(denoiser, x_t, t, cond: Conditioning, uncond: Conditioning, weight
     ``x0 = x0_uncond + w (x0_cond - x0_uncond)``; w = 1 is purely conditional (one pass)."""
     if weight == 1.0:
         return denoiser(x_t, t, cond.memory, cond.film)
-    both = denoiser(torch.cat([x_t, x_t]), torch.cat([t, t]), torch.cat([cond.memory, uncond.memory]),
-                    torch.cat([cond.film, uncond.film]))
+    both = denoiser(torch.cat([x_t, x_t]), torch.cat([t, t]),
+                    torch.cat([cond.memory, uncond.memory]), torch.cat([cond.film, uncond.film]))
     x0_c, x0_u = both.chunk(2)
     return x0_u + weight * (x0_c - x0_u)
 
@@ -107,7 +107,8 @@ def sample_loop(x0_fn: Callable, x_T: torch.Tensor, schedule: Schedule, timestep
             x0 = x0.clamp(-clamp, clamp)
         stochastic = (method == "ddpm" or eta > 0) and t_prev >= 0
         z = torch.randn(x.shape, generator=generator, device=x.device) if stochastic else None
-        x = ddpm_step(schedule, x, x0, t, z) if method == "ddpm" else ddim_step(schedule, x, x0, t, t_prev, eta, z)
+        x = (ddpm_step(schedule, x, x0, t, z) if method == "ddpm"
+             else ddim_step(schedule, x, x0, t, t_prev, eta, z))
         if after_step is not None:
             x = after_step(x, i)
     return x

@@ -22,7 +22,8 @@ import torch
 
 def cosine_betas(n_steps: int, s: float = 0.008, max_beta: float = 0.999) -> torch.Tensor:
     """Cosine schedule: ``abar(t) = cos^2(((t/T) + s) / (1 + s) * pi/2)``,
-    ``beta_t = 1 - abar(t+1)/abar(t)`` clipped to ``max_beta`` (Nichol & Dhariwal Eq. 17). (T,) float64."""
+    ``beta_t = 1 - abar(t+1)/abar(t)`` clipped to ``max_beta`` (Nichol & Dhariwal Eq. 17).
+    (T,) float64."""
     if n_steps < 1:
         raise ValueError(f"cosine_betas: n_steps must be >= 1, found {n_steps}")
     t = torch.arange(n_steps + 1, dtype=torch.float64) / n_steps
@@ -59,7 +60,9 @@ class Schedule:
         return _gather(ac, t, like)
 
     def q_sample(self, x0: torch.Tensor, t: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        """x_t = sqrt(abar_t) x_0 + sqrt(1 - abar_t) eps   # DDPM Eq. (4), the paper's forward process."""
+        """x_t = sqrt(abar_t) x_0 + sqrt(1 - abar_t) eps   # DDPM Eq. (4)
+
+        The paper's forward process."""
         abar = self.abar(t, x0)
         return abar.sqrt() * x0 + (1 - abar).sqrt() * noise
 
@@ -71,11 +74,13 @@ class Schedule:
     def q_posterior(self, x0: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor):
         """Mean and variance of q(x_{t-1} | x_t, x_0)   # DDPM Eqs. (6)-(7).
 
-        mean = sqrt(abar_{t-1}) beta_t / (1 - abar_t) x_0 + sqrt(alpha_t) (1 - abar_{t-1}) / (1 - abar_t) x_t
+        mean = sqrt(abar_{t-1}) beta_t / (1 - abar_t) x_0
+               + sqrt(alpha_t) (1 - abar_{t-1}) / (1 - abar_t) x_t
         var  = beta_t (1 - abar_{t-1}) / (1 - abar_t)
         """
         beta = _gather(self.betas, t, x_t)
         abar, abar_prev = self.abar(t, x_t), self.abar(t - 1, x_t)
-        mean = (abar_prev.sqrt() * beta / (1 - abar)) * x0 + ((1 - beta).sqrt() * (1 - abar_prev) / (1 - abar)) * x_t
+        mean = ((abar_prev.sqrt() * beta / (1 - abar)) * x0
+                + ((1 - beta).sqrt() * (1 - abar_prev) / (1 - abar)) * x_t)
         var = beta * (1 - abar_prev) / (1 - abar)
         return mean, var

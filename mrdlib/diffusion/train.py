@@ -21,8 +21,15 @@ from ..io_utils import atomic_write_text, load_safetensors, save_safetensors
 from ..progress import track
 from .fusion import CONDITIONS
 from .losses import diffusion_loss
-from .model import (CONFIG_FILE, MODEL_FILE, DiffusionConfig, DiffusionModel,  # noqa: F401
-                    _config_json, load_model, save_model)
+from .model import (  # noqa: F401
+    CONFIG_FILE,
+    MODEL_FILE,
+    DiffusionConfig,
+    DiffusionModel,
+    _config_json,
+    load_model,
+    save_model,
+)
 from .optim import Adan
 
 STATE_FILE = "train_state.safetensors"  # online weights + optimiser state (for resume)
@@ -35,7 +42,7 @@ class TrainConfig:
     optimizer: str = "adan"          # "adan" (EDGE) or "adamw"
     lr: float = 1e-3                 # EDGE: 4e-4 (Adan) at batch 512 for 2000 epochs
     weight_decay: float = 0.02       # EDGE
-    grad_clip: float = 1.0           # ALGORITHMS.md: clipping for small runs
+    grad_clip: float = 1.0           # gradient-norm clipping, which steadies small runs
     ema_beta: float = 0.999          # EDGE: 0.9999; the warm-up (power 2/3) makes short runs work
     ema_update_after: int = 20
     ema_power: float = 2 / 3
@@ -96,7 +103,8 @@ def sample_drops(B: int, p: float, gen: torch.Generator) -> dict:
     return {c: torch.rand(B, generator=gen) < p for c in CONDITIONS}
 
 
-def training_step(model: DiffusionModel, data: TrainingData, idx, gen: torch.Generator, net=None) -> dict:
+def training_step(model: DiffusionModel, data: TrainingData, idx, gen: torch.Generator,
+                  net=None) -> dict:
     """One forward pass and the four losses for the windows ``idx``. ``net``: the (possibly
     accelerate-wrapped) module to call; random numbers are drawn on the CPU, then moved."""
     net = model if net is None else net
@@ -146,7 +154,8 @@ def _train(model, data, cfg, out_dir, resume, accelerator, progress) -> TrainRes
         model.fit_motion_stats(data.motion)   # the linear denoiser's statistics (precondition)
         ema.ema_model.fit_motion_stats(data.motion)
     model.train()
-    bar = track(range(start, cfg.steps), progress, desc="train diffusion", initial=start, total=cfg.steps)
+    bar = track(range(start, cfg.steps), progress, desc="train diffusion", initial=start,
+                total=cfg.steps)
     for step in bar:
         idx = torch.randint(0, len(data), (cfg.batch_size,), generator=gen)
         terms = training_step(model, data, idx, gen, net)

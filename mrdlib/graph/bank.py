@@ -5,7 +5,7 @@ frames, stride = length, so clip ``i + 1`` of a take is the natural successor of
 beat-aligned windows (``beats_per_clip`` beats each, variable length). For Algorithm 1 it keeps, per
 clip, only what the edge test reads: the first frame and the last ``max_tail`` frames of the
 **root-relative, heading-normalised** joint positions and velocities. Comparing absolute positions
-would forbid almost every transition for dancers who travel (ALGORITHMS.md section 2).
+would forbid almost every transition for dancers who travel.
 
 Structure of arrays (``N`` clips, ``J`` = 24 joints, ``K`` = ``max_tail`` frames, ``E`` embedding):
 
@@ -23,10 +23,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import DataError
-from ..windows import beat_bounds, bounds_inside
-from ..motion import MODEL_FPS, Motion
 from .. import rotations as rot
+from ..errors import DataError
+from ..motion import MODEL_FPS, Motion
+from ..windows import beat_bounds, bounds_inside
 
 #: Frames of positions/velocities kept at the end of each clip (Algorithm 1's N is at most this).
 MAX_TAIL = 8
@@ -95,7 +95,8 @@ class ClipBank:
         if not motions:
             raise DataError("ClipBank.from_motions: expected at least one Motion, found none")
         if clip_len < 2:
-            raise DataError(f"ClipBank.from_motions: expected clip_len >= 2 frames, found {clip_len}")
+            raise DataError(f"ClipBank.from_motions: expected clip_len >= 2 frames, "
+                            f"found {clip_len}")
         if beats is not None and len(beats) != len(motions):
             raise DataError(f"ClipBank.from_motions: expected one beat array per motion "
                             f"({len(motions)}), found {len(beats)}")

@@ -10,7 +10,7 @@ Map from the paper's symbols to the arrays here, for a transition from clip ``i`
 
 The threshold says how much clip i itself moves over its last frames: a clip in fast motion
 tolerates a larger jump. The floor keeps a static clip from getting zero thresholds (and no
-edges), the cap keeps a wild clip from accepting anything (ALGORITHMS.md section 2).
+edges), the cap keeps a wild clip from accepting anything.
 
 Also: the natural successor (next clip of the same take) is always an edge, with zero cost; no
 self-edges and no edges into windows of the same take that overlap clip i. Every synthetic edge
@@ -54,9 +54,11 @@ class GraphConfig:
 
     def __post_init__(self):
         if not 1 <= self.n_mean <= MAX_TAIL:
-            raise DataError(f"GraphConfig.n_mean: expected 1..{MAX_TAIL} frames, found {self.n_mean}")
+            raise DataError(f"GraphConfig.n_mean: expected 1..{MAX_TAIL} frames, "
+                            f"found {self.n_mean}")
         if not 1 <= self.min_joints <= 24:
-            raise DataError(f"GraphConfig.min_joints: expected 1..24 joints, found {self.min_joints}")
+            raise DataError(f"GraphConfig.min_joints: expected 1..24 joints, "
+                            f"found {self.min_joints}")
         if not (0 <= self.pos_floor <= self.pos_cap and 0 <= self.vel_floor <= self.vel_cap):
             raise DataError("GraphConfig: expected 0 <= floor <= cap for positions and velocities, "
                             f"found pos [{self.pos_floor}, {self.pos_cap}], "
@@ -188,7 +190,8 @@ def _centred(x: np.ndarray, centre: np.ndarray) -> np.ndarray:
     return (x.astype(np.float64) - centre).astype(np.float32)
 
 
-def synthetic_edges(bank: ClipBank, config: GraphConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def synthetic_edges(bank: ClipBank,
+                    config: GraphConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """All pairs that pass Algorithm 1, same-take overlaps excluded, in row chunks of numpy.
     Returns ``(src, dst, cost)`` with the continuity cost of each edge (from the same float32
     distances; ``continuity_cost`` recomputes it in float64)."""
@@ -247,4 +250,5 @@ def build_edges(bank: ClipBank, config: GraphConfig | None = None) -> Edges:
     src, dst, cost = src[keep], dst[keep], cost[keep]
     return Edges.from_arrays(np.concatenate([src, nat_src]), np.concatenate([dst, nat_dst]),
                              np.concatenate([cost, np.zeros(len(nat_src))]),
-                             np.concatenate([np.zeros(len(src), bool), np.ones(len(nat_src), bool)]))
+                             np.concatenate([np.zeros(len(src), bool),
+                                             np.ones(len(nat_src), bool)]))

@@ -46,8 +46,9 @@ class MotionGraph:
         keep = largest_scc(len(self.nodes), self.edges)
         if not keep.any():
             raise MrdError(f"MotionGraph.prune: no strongly connected component with a cycle among "
-                           f"{len(self.nodes)} clips and {len(self.edges)} edges; expected at least "
-                           "one; loosen GraphConfig (min_joints lower, floors higher) or add takes")
+                           f"{len(self.nodes)} clips and {len(self.edges)} edges; expected at "
+                           "least one; loosen GraphConfig (min_joints lower, floors higher) or add "
+                           "takes")
         edges, old = induced_edges(self.edges, keep)
         return MotionGraph(self.bank, self.nodes[old], edges, self.config, parent=self,
                            stats_before=self.stats())
@@ -123,7 +124,8 @@ class MotionGraph:
                                 "written by MotionGraph.save)")
         meta = json.loads(open(base + ".json").read())
         if meta.get("format") != FORMAT:
-            raise DataError(f"{base}.json: expected format {FORMAT!r}, found {meta.get('format')!r}")
+            raise DataError(f"{base}.json: expected format {FORMAT!r}, "
+                            f"found {meta.get('format')!r}")
         with np.load(base + ".npz", allow_pickle=False) as z:
             a = {k: z[k] for k in z.files}
         bounds = np.r_[0, np.cumsum(a["take_lengths"])]
@@ -136,4 +138,5 @@ class MotionGraph:
         sb = meta.get("stats_before")
         return cls(bank, a["nodes"], Edges(a["src"], a["dst"], a["cost"], a["natural"]),
                    GraphConfig(**meta["config"]), None,
-                   None if sb is None else GraphStats(**{**sb, "degree_hist": tuple(sb["degree_hist"])}))
+                   None if sb is None
+                   else GraphStats(**{**sb, "degree_hist": tuple(sb["degree_hist"])}))

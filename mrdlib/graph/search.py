@@ -49,7 +49,8 @@ def emission_matrix(music_emb, clip_emb) -> np.ndarray:
     return 1.0 - m @ c.T
 
 
-def transition_costs(edges: Edges, penalty: float = 0.1, continuity_weight: float = 0.1) -> np.ndarray:
+def transition_costs(edges: Edges, penalty: float = 0.1,
+                     continuity_weight: float = 0.1) -> np.ndarray:
     """(E,) ``c(i -> j)``: 0 on natural edges, ``penalty + continuity_weight * cost`` elsewhere."""
     return np.where(edges.natural, 0.0, penalty + continuity_weight * edges.cost)
 
@@ -127,7 +128,8 @@ def top_k_candidates(emission, edges: Edges, trans, k: int, path=None) -> np.nda
     alpha = np.empty((W, n))
     alpha[0] = e[0]
     for t in range(1, W):
-        alpha[t] = _relax(alpha[t - 1], edges.src[in_order], trans[in_order], in_starts, in_node, n)[0] + e[t]
+        alpha[t] = _relax(alpha[t - 1], edges.src[in_order], trans[in_order], in_starts, in_node,
+                          n)[0] + e[t]
     beta = np.zeros((W, n))
     for t in range(W - 2, -1, -1):
         beta[t] = _relax(beta[t + 1] + e[t + 1], edges.dst[out_order], trans[out_order],
@@ -198,7 +200,8 @@ def path_cost(path, emission, edges: Edges, trans) -> float:
     return total
 
 
-def random_walk(edges: Edges, n_nodes: int, n_steps: int, seed: int = 0, start: int | None = None) -> np.ndarray:
+def random_walk(edges: Edges, n_nodes: int, n_steps: int, seed: int = 0,
+                start: int | None = None) -> np.ndarray:
     """(n_steps,) a uniform random walk over out-edges (the baseline stage 1 must beat)."""
     rng = np.random.default_rng(seed)
     offsets = np.searchsorted(edges.src, np.arange(n_nodes + 1))

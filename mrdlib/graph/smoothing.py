@@ -50,7 +50,8 @@ class SmoothingConfig:
 
     def __post_init__(self):
         if self.method not in METHODS:
-            raise MrdError(f"SmoothingConfig.method: expected one of {METHODS}, found {self.method!r}")
+            raise MrdError(f"SmoothingConfig.method: expected one of {METHODS}, "
+                           f"found {self.method!r}")
         if not self.blend_s >= 0:
             raise MrdError(f"SmoothingConfig.blend_s: expected >= 0 seconds, found {self.blend_s}")
 
@@ -181,7 +182,8 @@ def smooth_crossfade(prev_rot, prev_root, nxt_rot, nxt_root, n: int):
 
 # ---- the stitcher -------------------------------------------------------------------------------
 
-def stitch(segments, natural, fps: float = MODEL_FPS, config: SmoothingConfig | None = None) -> StitchResult:
+def stitch(segments, natural, fps: float = MODEL_FPS,
+           config: SmoothingConfig | None = None) -> StitchResult:
     """Join clips into one Motion.
 
     segments: list of ``Motion`` or ``(rotations (L, 24, 3), root (L, 3))``.
@@ -210,7 +212,7 @@ def stitch(segments, natural, fps: float = MODEL_FPS, config: SmoothingConfig | 
             elif config.method == "crossfade":
                 r, p = smooth_crossfade(prev_r, prev_p, r, p, n_blend)
         elif k > 0:
-            r, p = transform.apply(r, p)      # the previous clip's transform: the seam is as recorded
+            r, p = transform.apply(r, p)  # the previous clip's transform: the seam is as recorded
         out_rot.append(r)
         out_root.append(p)
     starts = np.cumsum([0] + [len(r) for r in out_rot[:-1]])

@@ -6,7 +6,8 @@ motion graph and joint-angle smoothing.
       -> music embeddings (the contrastive music encoder, or any ``Embedder``)        (W, E)
       -> emission 1 - cos against every graph clip, search (Viterbi or beam)          path (W,)
       -> top-k candidates per window (for stage 2)                                    (W, K)
-      -> clips cut/retimed to their windows, stitched and smoothed                    motion_mg (T frames)
+      -> clips cut/retimed to their windows, stitched and smoothed                    motion_mg
+                                                                                      (T frames)
 
 The output covers the music exactly: ``len(motion_mg) == T = floor(duration * 30)``. A music
 shorter than one clip is one window (the clip is cut); the last window of a long song is cut
@@ -28,17 +29,16 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from .. import rotations as rot
+from ..audio import BEAT_COLUMN  # noqa: F401 (re-exported)
+from ..audio import SPECTROGRAM_SR as AUDIO_SR_MODEL
 from ..errors import MrdError
+from ..motion import MODEL_FPS, MOTION_DIM, Motion
+from ..windows import tiling_bounds
 from .bank import ClipBank, l2_normalise, resample_frames
 from .edges import GraphConfig
 from .motion_graph import MotionGraph
 from .search import beam_search, emission_matrix, top_k_candidates, transition_costs, viterbi
-from ..motion import MODEL_FPS, MOTION_DIM, Motion
-from ..windows import tiling_bounds
 from .smoothing import SmoothingConfig, StitchResult, stitch
-
-from ..audio import BEAT_COLUMN, SPECTROGRAM_SR as AUDIO_SR_MODEL  # noqa: F401 (re-exported)
-
 
 # ---- music windows ------------------------------------------------------------------------------
 
@@ -63,8 +63,9 @@ class MusicWindows:
 def music_windows(features, window: int, *, embed_len: int | None = None,
                   beats_per_window: int | None = None, audio=None,
                   sr: int | None = None) -> MusicWindows:
-    """Cut (T, F) 30 fps music features into windows of ``window`` frames (``mrdlib.windows.tiling_bounds``;
-    beat-aligned when ``beats_per_window`` is given, from the features' beat column). Each
+    """Cut (T, F) 30 fps music features into windows of ``window`` frames
+    (``mrdlib.windows.tiling_bounds``; beat-aligned when ``beats_per_window`` is given, from the
+    features' beat column). Each
     window's features go to exactly ``embed_len`` frames (default ``window``), the length the
     embedder expects: a short last window is edge-padded to ``window`` first; other lengths are
     resampled linearly. ``audio`` at ``sr`` also gives 16 kHz audio windows of that length."""
@@ -117,8 +118,8 @@ class Embedder:
         def music(w: MusicWindows):
             if model.music_input == "spectrogram":
                 if w.audio is None:
-                    raise MrdError("stage1: the contrastive model's music encoder needs audio; pass "
-                                   "the audio and its sr, not features")
+                    raise MrdError("stage1: the contrastive model's music encoder needs audio; "
+                                   "pass the audio and its sr, not features")
                 return C.embed_music(model, w.audio)
             return C.embed_music(model, w.features)
 
@@ -237,7 +238,8 @@ class Stage1Config:
 
     def __post_init__(self):
         if self.search not in ("viterbi", "beam"):
-            raise MrdError(f"Stage1Config.search: expected 'viterbi' or 'beam', found {self.search!r}")
+            raise MrdError(f"Stage1Config.search: expected 'viterbi' or 'beam', "
+                           f"found {self.search!r}")
 
     @classmethod
     def tiny(cls) -> "Stage1Config":
@@ -304,7 +306,8 @@ def retime(motion: Motion, n_frames: int, cut: bool) -> tuple[np.ndarray, np.nda
     return rot.quaternion_to_axis_angle(qi), root
 
 
-def assemble(graph: MotionGraph, path, windows, config: SmoothingConfig | None = None) -> StitchResult:
+def assemble(graph: MotionGraph, path, windows,
+             config: SmoothingConfig | None = None) -> StitchResult:
     """Stitch the clips of ``path`` (graph nodes) into the windows' lengths."""
     path = np.asarray(path)
     clips = graph.nodes[path]
@@ -370,7 +373,8 @@ def candidate_motion(result: Stage1Result, graph: MotionGraph, k: int | None = N
 
 def random_walk_motion(graph: MotionGraph, n_frames: int, seed: int = 0,
                        config: SmoothingConfig | None = None) -> Motion:
-    """The baseline: a uniform random walk on the graph, stitched the same way, ``n_frames`` long."""
+    """The baseline: a uniform random walk on the graph, stitched the same way, ``n_frames``
+    long."""
     from .search import random_walk
     windows = tiling_bounds(n_frames, graph.bank.clip_len)
     path = random_walk(graph.edges, len(graph), len(windows), seed)

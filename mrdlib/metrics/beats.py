@@ -20,7 +20,7 @@ Variants (report which one a table uses; they give different numbers):
 
 Decided edge cases: no motion beats (a motionless or too short sequence) or no music beats inside
 the motion give 0.0 with a ``MetricWarning`` instead of a division by zero. 0 frames are refused
-(``DataError``); 1 or 2 frames have no speed minimum, so they take that 0.0. ``fps`` must be a
+(``DataError``); under 4 frames there is no speed minimum, so they take that 0.0. ``fps`` must be a
 positive finite number and music beats finite numbers (checked once per call, O(1) + one isfinite).
 """
 from __future__ import annotations
@@ -58,7 +58,8 @@ class BeatVariant:
 
 BAS_VARIANTS = {
     "bailando": BeatVariant("bailando", 5 / 60, 0.0, False, 3 / 60, True,
-                            "Bailando: music beat -> nearest motion beat, sigma 3 frames at 60 fps"),
+                            "Bailando: music beat -> nearest motion beat, sigma 3 frames at "
+                            "60 fps"),
     "fact": BeatVariant("fact", 0.0, 10 / 60, True, 3 / 60, False,
                         "FACT: motion beat -> nearest music beat, unsmoothed minima over 10 "
                         "frames at 60 fps, sigma 3 frames at 60 fps"),
@@ -73,12 +74,14 @@ def get_variant(variant) -> BeatVariant:
     try:
         return BAS_VARIANTS[variant]
     except (KeyError, TypeError):
-        raise DataError(f"variant: expected one of {tuple(BAS_VARIANTS)}, found {variant!r}") from None
+        raise DataError(f"variant: expected one of {tuple(BAS_VARIANTS)}, "
+                        f"found {variant!r}") from None
 
 
 def joint_speed(joints, fps: float, smoothing_s: float = 5 / 60) -> np.ndarray:
     """Mean joint displacement per frame, Gaussian-smoothed (sigma ``smoothing_s * fps`` frames,
-    mode reflect; 0 = unsmoothed). (T, J, 3) -> (T-1,) metres per frame, speed[t] = P[t+1] - P[t]."""
+    mode reflect; 0 = unsmoothed). (T, J, 3) -> (T-1,) metres per frame,
+    speed[t] = P[t+1] - P[t]."""
     check_positive("joint_speed fps", fps, _FPS)
     _check_seconds("joint_speed smoothing_s", smoothing_s)
     P = as_joints(joints, "joints")
@@ -159,7 +162,8 @@ def beat_align_score(joints, music_beats_s, fps: float, variant: str = "bailando
     return alignment(d, beats, v.sigma_s)
 
 
-def mean_beat_align_score(sequences, music_beats_list, fps: float, variant: str = "bailando") -> float:
+def mean_beat_align_score(sequences, music_beats_list, fps: float,
+                          variant: str = "bailando") -> float:
     """Mean BAS over sequences; ``music_beats_list[i]`` are the beats of ``sequences[i]``.
     A DataError of one sequence names its index (``sequence i: ...``)."""
     check_positive("mean_beat_align_score fps", fps, _FPS)

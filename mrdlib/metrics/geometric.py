@@ -11,17 +11,18 @@ Bailando (PROTOCOL.md, "Geometric features"), vectorised over frames 1 .. T-1. E
     fast(p, th):            |p - p'| / dt > th                   (' = previous frame)
 
 and the table below calls them through the published four-joint wrappers, quirk included:
-``f_move(j1, j2, j3, j4) = move(j1, j2, p=j3)`` (j4 is ignored), ``f_nmove(j1..j4) = nmove(j1, j2, j3,
-p=j4)``. Thresholds are multiples of fixed SMPL-template lengths (humerus ``hl``, shoulder width
-``sw``, hip width ``hw``); dt = 1/120 s in the published protocol, whatever the data's rate.
+``f_move(j1, j2, j3, j4) = move(j1, j2, p=j3)`` (j4 is ignored),
+``f_nmove(j1..j4) = nmove(j1, j2, j3, p=j4)``. Thresholds are multiples of fixed SMPL-template
+lengths (humerus ``hl``, shoulder width ``sw``, hip width ``hw``); dt = 1/120 s in the published
+protocol, whatever the data's rate.
 Degenerate geometry (a zero-length normal) gives NaN, and NaN compares False, as in the reference.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..skeleton import HIP_WIDTH, HUMERUS_LENGTH, SHOULDER_WIDTH
 from ..errors import check_positive
+from ..skeleton import HIP_WIDTH, HUMERUS_LENGTH, SHOULDER_WIDTH
 from .protocols import as_joints, get_protocol, zero_start
 
 #: Joint names of the geometric features, in SMPL order (Bailando's spelling).
@@ -78,7 +79,8 @@ def _dot(a, b):
 
 
 def _cross(a, b):
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
 
 
 def _norm(a):

@@ -1,4 +1,5 @@
-"""Kinetic features (FID_k, Div_k): 3 numbers per joint, joint-major -> (3 J,) = 72 (66 for 22 joints).
+"""Kinetic features (FID_k, Div_k): 3 numbers per joint, joint-major -> (3 J,) = 72
+(66 for 22 joints).
 
 The extractor of fairmotion / aistplusplus_api / Bailando, vectorised over frames and joints
 (PROTOCOL.md, "Kinetic features"). Symbols, per joint, frames i = 1 .. T-1:

@@ -26,7 +26,8 @@ PFC_FPS = 30
 PFC_SCALE = 10000.0
 UP_AXIS = 1
 HORIZONTAL_AXES = (0, 2)
-#: LODGE / GMD skating thresholds: toe height (m), horizontal speed (m/s), averaging window (frames).
+#: LODGE / GMD skating thresholds: toe height (m), horizontal speed (m/s), averaging window
+#: (frames).
 SKATE_TOES = (10, 11)
 SKATE_HEIGHT = 0.05
 SKATE_SPEED = 0.5
@@ -51,7 +52,7 @@ def pfc(joints, fps: float = PFC_FPS) -> float:
     if a.max() == 0:
         return 0.0                                          # static root: no contact violation
     a = a / a.max()
-    feet = P[:, list(PFC_FOOT_JOINTS)][..., list(HORIZONTAL_AXES)]   # (S, 4, 2) L ankle, L toe, R ...
+    feet = P[:, list(PFC_FOOT_JOINTS)][..., list(HORIZONTAL_AXES)]   # (S, 4, 2) LA, LT, RA, RT
     foot_v = np.linalg.norm(feet[2:] - feet[1:-1], axis=-1)          # (S-2, 4) metres per frame
     v_left = np.minimum(foot_v[:, 0], foot_v[:, 1])
     v_right = np.minimum(foot_v[:, 2], foot_v[:, 3])

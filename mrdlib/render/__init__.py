@@ -10,8 +10,16 @@
 
 ``backend()`` names the renderer in use; ``MRD_RENDER_BACKEND=egl|osmesa|matplotlib`` forces one.
 """
-from .frames import (BACKENDS, PROGRESS_MIN_FRAMES, backend, contact_sheet, egl_display_works,
-                     plot_skeleton, render_frames, render_panels)
+from .frames import (
+    BACKENDS,
+    PROGRESS_MIN_FRAMES,
+    backend,
+    contact_sheet,
+    egl_display_works,
+    plot_skeleton,
+    render_frames,
+    render_panels,
+)
 from .scene import VIEWS, RenderConfig
 from .video import ffmpeg_exe, gif_bytes, video_info, write_video
 

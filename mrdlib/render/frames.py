@@ -7,8 +7,8 @@ choice is made once, on first use, and kept.
 
 The body is mesh-free (no SMPL model file): capsule bones and sphere joints, the dancer's left in
 blue and right in orange, on an endless checker floor, under a key and a fill light, seen by a
-camera that follows the dancer (``render_scene``). One renderer per look is built once and reused:
-each frame only moves the instances and the camera.
+camera that follows the dancer (``mrdlib.render.scene``). One renderer per look is built once and
+reused: each frame only moves the instances and the camera.
 
 Shapes: ``N`` frames, ``H`` x ``W`` pixels, ``K`` panels, ``V`` views; images are uint8 RGB.
 """
@@ -26,8 +26,16 @@ from ..errors import DataError, MrdError
 from ..io_utils import atomic_path
 from ..progress import track
 from .mpl import MplBodyRenderer, plot_skeleton  # noqa: F401  (plot_skeleton is public here)
-from .scene import (RenderConfig, VIEWS, as_joints, camera_poses, check_size, floor_height_of,
-                           follow_targets, fps_of)
+from .scene import (
+    VIEWS,
+    RenderConfig,
+    as_joints,
+    camera_poses,
+    check_size,
+    floor_height_of,
+    follow_targets,
+    fps_of,
+)
 
 BACKENDS = ("egl", "osmesa", "matplotlib")
 #: Renders longer than this many frames show a progress bar (unless ``progress=False``).
@@ -76,9 +84,9 @@ def _choose_backend() -> str:
         return "matplotlib"
     chosen = _pyopengl_platform()
     if chosen is not None and chosen != platform:     # PyOpenGL fixed its platform already
-        return _gl_failed(forced, platform, f"PyOpenGL was imported with platform {chosen!r} before "
-                          f"mrdlib.render chose one; set PYOPENGL_PLATFORM={platform} or call "
-                          f"mrdlib.render.backend() before importing pyrender/OpenGL")
+        return _gl_failed(forced, platform, f"PyOpenGL was imported with platform {chosen!r} "
+                          f"before mrdlib.render chose one; set PYOPENGL_PLATFORM={platform} or "
+                          f"call mrdlib.render.backend() before importing pyrender/OpenGL")
     if not user_platform:
         os.environ["PYOPENGL_PLATFORM"] = platform     # must precede the first OpenGL import
     try:
@@ -142,9 +150,9 @@ def _pyopengl_platform() -> str | None:
 
 def _gl_failed(forced: str, platform: str, why: str) -> str:
     if forced:
-        raise MrdError(f"MRD_RENDER_BACKEND={forced}: expected a working {platform} OpenGL context, "
-                       f"found none ({why}); install the headless GL libraries (libegl1 or "
-                       f"libosmesa6) or use MRD_RENDER_BACKEND=matplotlib")
+        raise MrdError(f"MRD_RENDER_BACKEND={forced}: expected a working {platform} OpenGL "
+                       f"context, found none ({why}); install the headless GL libraries "
+                       f"(libegl1 or libosmesa6) or use MRD_RENDER_BACKEND=matplotlib")
     warnings.warn(f"offscreen OpenGL ({platform}) unavailable ({why}); rendering with matplotlib",
                   RuntimeWarning, stacklevel=4)
     return "matplotlib"
@@ -205,8 +213,8 @@ def render_frames(joints, width: int | None = None, height: int | None = None, *
     return out
 
 
-def render_panels(motions, titles=None, width: int | None = None, height: int | None = None, *, view="front",
-                  fps: float | None = None, config: RenderConfig | None = None,
+def render_panels(motions, titles=None, width: int | None = None, height: int | None = None, *,
+                  view="front", fps: float | None = None, config: RenderConfig | None = None,
                   progress: bool | None = None) -> np.ndarray:
     """Several dances side by side (e.g. ground truth | stage 1 | stage 2), each with its own
     follow camera and an optional title drawn on top.
@@ -218,7 +226,8 @@ def render_panels(motions, titles=None, width: int | None = None, height: int | 
     if not motions:
         raise DataError("render_panels: expected at least one motion, found none")
     if titles is not None and len(titles) != len(motions):
-        raise DataError(f"render_panels titles: expected {len(motions)} titles, found {len(titles)}")
+        raise DataError(f"render_panels titles: expected {len(motions)} titles, "
+                        f"found {len(titles)}")
     panels = [render_frames(m, width, height, view=view, fps=fps, config=config, progress=progress)
               for m in motions]
     n = max(len(p) for p in panels)
@@ -252,8 +261,9 @@ def _draw_title(frames: np.ndarray, text: str) -> np.ndarray:
     return out
 
 
-def contact_sheet(joints, n: int = 8, path=None, *, cols: int = 4, width: int = 240, height: int = 180,
-                  view="front", fps: float | None = None, config: RenderConfig | None = None) -> np.ndarray:
+def contact_sheet(joints, n: int = 8, path=None, *, cols: int = 4, width: int = 240,
+                  height: int = 180, view="front", fps: float | None = None,
+                  config: RenderConfig | None = None) -> np.ndarray:
     """A grid of ``n`` evenly spaced frames of a dance, each labelled with its time in seconds.
 
     Written as PNG to ``path`` (atomically) when given. Returns (rows * height, cols * width, 3).

@@ -13,8 +13,8 @@ import os
 
 import numpy as np
 
-from .scene import BONES, RenderConfig, floor_offset, segment_transforms
 from ..skeleton import SMPL24
+from .scene import BONES, RenderConfig, floor_offset, segment_transforms
 
 if not hasattr(np, "infty"):      # pyrender 0.1.45 still uses the alias that numpy 2 removed
     np.infty = np.inf
@@ -53,7 +53,8 @@ def _floor_mesh(config: RenderConfig) -> "pyrender.Mesh":
 
 
 class GLBodyRenderer:
-    """Renders (24, 3) joint frames to (H, W, 3) uint8 images; build once, call ``render`` per frame.
+    """Renders (24, 3) joint frames to (H, W, 3) uint8 images; build once, call ``render`` per
+    frame.
 
     The body is a few *instanced* meshes: one sphere mesh per side colour drawn at every joint of
     that side, one unit cylinder per side colour stretched onto every bone (the joint spheres cap
@@ -70,8 +71,8 @@ class GLBodyRenderer:
         self._floor = self.scene.add(_floor_mesh(config))
         aspect = config.width / config.height
         self._camera = self.scene.add(
-            pyrender.PerspectiveCamera(yfov=np.radians(config.yfov_deg), aspectRatio=aspect, znear=0.05,
-                                       zfar=60.0), pose=np.eye(4))
+            pyrender.PerspectiveCamera(yfov=np.radians(config.yfov_deg), aspectRatio=aspect,
+                                       znear=0.05, zfar=60.0), pose=np.eye(4))
         # soft lighting: a key light from the front-top and a weaker fill from the back-side, on
         # top of the scene's ambient term
         for direction, intensity in (((0.3, -1.0, -0.6), 2.6), ((-0.6, -0.4, 0.7), 1.2)):

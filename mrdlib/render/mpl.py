@@ -1,8 +1,9 @@
 """The matplotlib (Agg) renderer: the fallback when no OpenGL works, and quick 3D stick figures.
 
-``MplBodyRenderer`` draws the same scene as ``render_gl`` (same colours, follow camera, checker
-floor) as a 3D stick figure on one reused figure, updating line data per frame. ``plot_skeleton``
-draws one frame on a matplotlib 3D axis, optionally with joint names (notebooks use it).
+``MplBodyRenderer`` draws the same scene as ``mrdlib.render.gl`` (same colours, follow camera,
+checker floor) as a 3D stick figure on one reused figure, updating line data per frame.
+``plot_skeleton`` draws one frame on a matplotlib 3D axis, optionally with joint names (notebooks
+use it).
 
 Axes: the library is y-up; matplotlib's 3D axes are z-up, so a point (x, y, z) is drawn at
 (x, -z, y) (``to_mpl``: a rotation, not a mirror, so the dancer's left stays left).
@@ -11,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import BONES, RenderConfig, view_angles
 from ..skeleton import SMPL24
+from .scene import BONES, RenderConfig, view_angles
 
 
 def to_mpl(points: np.ndarray) -> np.ndarray:
@@ -32,8 +33,8 @@ def _mpl_view(view) -> tuple:
 
 
 def plot_skeleton(joints_frame, ax=None, *, names: bool = False, labels: str | None = None,
-                  config: RenderConfig | None = None, view="three_quarter", title: str | None = None,
-                  radius: float = 1.0, floor: bool = True):
+                  config: RenderConfig | None = None, view="three_quarter",
+                  title: str | None = None, radius: float = 1.0, floor: bool = True):
     """Draw one frame (24, 3) metres y-up as a 3D stick figure; returns the axis.
 
     Left bones blue, right orange, centre grey (``RenderConfig`` colours). Joint labels:
@@ -61,7 +62,8 @@ def plot_skeleton(joints_frame, ax=None, *, names: bool = False, labels: str | N
         raise DataError(f"labels: expected None, 'index' or 'name', found {labels!r}")
     if labels:
         for i, n in enumerate(SMPL24.names):
-            ax.text(*p[i], f" {i}" + (f" {n}" if labels == "name" else ""), fontsize=7, color="0.15")
+            ax.text(*p[i], f" {i}" + (f" {n}" if labels == "name" else ""), fontsize=7,
+                    color="0.15")
     centre = p[0]
     floor_z = p[:, 2].min()
     ax.set_xlim(centre[0] - radius, centre[0] + radius)
@@ -89,7 +91,8 @@ def plot_skeleton(joints_frame, ax=None, *, names: bool = False, labels: str | N
 
 
 class MplBodyRenderer:
-    """Stick-figure frames through matplotlib's Agg canvas: one figure, artists updated per frame."""
+    """Stick-figure frames through matplotlib's Agg canvas: one figure, artists updated per
+    frame."""
 
     def __init__(self, config: RenderConfig):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -108,8 +111,10 @@ class MplBodyRenderer:
         self._floor = [self.ax.plot([], [], [], color=config.floor_colors[1], lw=0.7)[0]
                        for _ in range(2 * (config.floor_cells // 2 + 1))]
 
-    def render(self, joints: np.ndarray, view, target: np.ndarray, floor_height: float = 0.0) -> np.ndarray:
-        """One frame: joints (24, 3), a view (name or (az, el)), look-at target (3,) -> (H, W, 3)."""
+    def render(self, joints: np.ndarray, view, target: np.ndarray,
+               floor_height: float = 0.0) -> np.ndarray:
+        """One frame: joints (24, 3), a view (name or (az, el)), look-at target (3,)
+        -> (H, W, 3)."""
         cfg = self.config
         p = to_mpl(joints)
         for line, (a, b) in zip(self._bones, BONES):
@@ -121,7 +126,8 @@ class MplBodyRenderer:
         ext = [-half, half]
         k = 0
         for v in g:
-            for xs, ys in (([t[0] + e for e in ext], [t[1] + v] * 2), ([t[0] + v] * 2, [t[1] + e for e in ext])):
+            for xs, ys in (([t[0] + e for e in ext], [t[1] + v] * 2),
+                           ([t[0] + v] * 2, [t[1] + e for e in ext])):
                 self._floor[k].set_data_3d(xs, ys, [floor_height] * 2)
                 k += 1
         self.ax.set_xlim(t[0] - half, t[0] + half)

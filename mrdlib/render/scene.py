@@ -1,9 +1,10 @@
 """What every renderer of mrdlib shares: the look (``RenderConfig``), the body's segments and
-colours, and the follow camera. Pure numpy, no GL: ``render_gl`` and ``render_mpl`` draw the same
-scene from these numbers, so the GL frames and the matplotlib fallback agree on framing.
+colours, and the follow camera. Pure numpy, no GL: ``mrdlib.render.gl`` and ``mrdlib.render.mpl``
+draw the same scene from these numbers, so the GL frames and the matplotlib fallback agree on
+framing.
 
-Conventions: y-up metres (DESIGN.md section 3). A camera pose is a (4, 4) camera-to-world matrix in
-OpenGL's convention (the camera looks along its own -z, +y is up in the image).
+Conventions: y-up metres, like the rest of mrdlib. A camera pose is a (4, 4) camera-to-world matrix
+in OpenGL's convention (the camera looks along its own -z, +y is up in the image).
 
 Shapes: ``N`` frames, ``J`` = 24 joints, ``V`` views.
 """
@@ -54,7 +55,7 @@ class RenderConfig:
     yfov_deg: float = 45.0
     follow_sigma_s: float = 0.5                # camera follow smoothing (Gaussian sigma, seconds)
     view: str = "front"
-    msaa: int = 0                              # GL multisampling (0: off, fastest on a CPU; 4: smooth)
+    msaa: int = 0                              # GL MSAA (0: off, fastest on a CPU; 4: smooth)
 
     @classmethod
     def tiny(cls) -> "RenderConfig":
@@ -80,10 +81,11 @@ def as_joints(joints_or_motion) -> np.ndarray:
     if j.ndim == 2:
         j = j[None]
     if j.ndim != 3 or j.shape[1:] != (SMPL24.n_joints, 3) or len(j) == 0:
-        raise DataError(f"joints: expected a Motion or an (N, {SMPL24.n_joints}, 3) array with N >= 1, "
-                        f"found shape {j.shape}")
+        raise DataError(f"joints: expected a Motion or an (N, {SMPL24.n_joints}, 3) array with "
+                        f"N >= 1, found shape {j.shape}")
     if not np.isfinite(j).all():
-        raise DataError(f"joints: expected finite positions, found {int((~np.isfinite(j)).sum())} NaN/inf")
+        raise DataError(f"joints: expected finite positions, "
+                        f"found {int((~np.isfinite(j)).sum())} NaN/inf")
     return j
 
 
@@ -115,7 +117,8 @@ def view_angles(view) -> tuple:
     """(azimuth, elevation) degrees of a named view or an explicit pair."""
     if isinstance(view, str):
         if view not in VIEWS:
-            raise DataError(f"view: expected one of {tuple(VIEWS)} or (azimuth, elevation), found {view!r}")
+            raise DataError(f"view: expected one of {tuple(VIEWS)} or (azimuth, elevation), "
+                            f"found {view!r}")
         return VIEWS[view]
     az, el = view
     return float(az), float(el)
@@ -146,7 +149,8 @@ def camera_poses(targets: np.ndarray, config: RenderConfig, view=None) -> np.nda
     each target, in the direction given by the view's azimuth and elevation."""
     az, el = (np.radians(a) for a in view_angles(config.view if view is None else view))
     direction = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
-    return np.stack([look_at(t + config.distance * direction, t) for t in np.asarray(targets, float)])
+    return np.stack([look_at(t + config.distance * direction, t)
+                     for t in np.asarray(targets, float)])
 
 
 def segment_transforms(a: np.ndarray, b: np.ndarray, rest_length: np.ndarray) -> np.ndarray:
@@ -159,7 +163,8 @@ def segment_transforms(a: np.ndarray, b: np.ndarray, rest_length: np.ndarray) ->
     length = np.linalg.norm(d, axis=-1)
     z = d / np.maximum(length, 1e-9)[..., None]
     # any unit vector not parallel to z, then an orthonormal frame (x, y, z)
-    helper = np.where(np.abs(z[..., 1:2]) < 0.9, np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+    helper = np.where(np.abs(z[..., 1:2]) < 0.9, np.array([0.0, 1.0, 0.0]),
+                      np.array([1.0, 0.0, 0.0]))
     x = np.cross(helper, z)
     x /= np.linalg.norm(x, axis=-1, keepdims=True)
     y = np.cross(z, x)
@@ -181,5 +186,7 @@ def floor_offset(target: np.ndarray, config: RenderConfig) -> np.ndarray:
 
 
 def check_size(width: int, height: int) -> None:
-    if not (int(width) == width and int(height) == height and 8 <= width <= 4096 and 8 <= height <= 4096):
-        raise DataError(f"width/height: expected integers in [8, 4096], found {width!r} x {height!r}")
+    if not (int(width) == width and int(height) == height and 8 <= width <= 4096
+            and 8 <= height <= 4096):
+        raise DataError(f"width/height: expected integers in [8, 4096], "
+                        f"found {width!r} x {height!r}")

@@ -35,7 +35,8 @@ def ffmpeg_exe() -> str:
     except Exception:  # not installed or binary missing: a system ffmpeg will do
         exe = shutil.which("ffmpeg")
         if exe is None:
-            raise MrdError("ffmpeg: expected imageio-ffmpeg or an ffmpeg on the PATH, found neither") from None
+            raise MrdError("ffmpeg: expected imageio-ffmpeg or an ffmpeg on the PATH, "
+                           "found neither") from None
         return exe
 
 
@@ -71,13 +72,15 @@ def write_video(frames, path, fps: float, audio=None, sr: int | None = None, *,
                "-s", f"{w}x{h}", "-r", f"{fps}", "-i", "-"]
         if audio is not None:
             cmd += ["-t", f"{duration:.6f}", "-i", _audio_file(audio, sr, duration, work)]
-        cmd += ["-map", "0:v:0"] + (["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"] if audio is not None else [])
+        cmd += ["-map", "0:v:0"] + (["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"]
+                                    if audio is not None else [])
         cmd += ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", str(crf), "-preset", "veryfast",
                 "-movflags", "+faststart", "-t", f"{duration:.6f}"]
         with atomic_path(path, suffix=ext) as tmp:
             proc = subprocess.Popen(cmd + [tmp], stdin=subprocess.PIPE, stderr=subprocess.PIPE)
             try:
-                show = progress if progress is not None else (None if len(f) > PROGRESS_MIN_FRAMES else False)
+                show = (progress if progress is not None
+                        else (None if len(f) > PROGRESS_MIN_FRAMES else False))
                 for frame in track(f, show, desc="encode", unit="frame"):
                     proc.stdin.write(np.ascontiguousarray(frame).tobytes())
                 proc.stdin.close()
@@ -102,7 +105,8 @@ def _audio_file(audio, sr, duration: float, work: str) -> str:
     if a.ndim == 2 and a.shape[0] < a.shape[1]:       # (C, N) as librosa returns stereo
         a = a.T
     if a.ndim not in (1, 2) or len(a) == 0:
-        raise DataError(f"write_video audio: expected (N,) or (N, C) samples, found shape {a.shape}")
+        raise DataError(f"write_video audio: expected (N,) or (N, C) samples, "
+                        f"found shape {a.shape}")
     a = a[: int(round(duration * sr))]
     p = os.path.join(work, "audio.wav")
     sf.write(p, np.clip(a, -1, 1), int(sr), subtype="PCM_16")
@@ -132,13 +136,15 @@ def video_info(path) -> dict:
     p = os.fspath(path)
     if not os.path.isfile(p):
         raise DataError(f"{p}: media file not found")
-    err = subprocess.run([ffmpeg_exe(), "-hide_banner", "-i", p], capture_output=True, text=True).stderr
+    err = subprocess.run([ffmpeg_exe(), "-hide_banner", "-i", p], capture_output=True,
+                         text=True).stderr
     dur = re.search(r"Duration: (\d+):(\d+):([\d.]+)", err)
     v = re.search(r"Stream #\S+.*?Video: (\w+).*?(\d{2,5})x(\d{2,5})", err)
     fr = re.search(r"Video:.*?([\d.]+) fps", err)
     a = re.search(r"Stream #\S+.*?Audio: (\w+)", err)
     return {
         "duration_s": (int(dur[1]) * 3600 + int(dur[2]) * 60 + float(dur[3])) if dur else None,
-        "video": v[1] if v else None, "width": int(v[2]) if v else None, "height": int(v[3]) if v else None,
+        "video": v[1] if v else None, "width": int(v[2]) if v else None,
+        "height": int(v[3]) if v else None,
         "fps": float(fr[1]) if fr else None, "audio": a[1] if a else None,
     }

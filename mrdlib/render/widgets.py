@@ -3,7 +3,7 @@
 Each widget is a thin shell around a *pure* figure function: ``frame_figure`` for one dance,
 ``comparison_figure`` for several side by side. A notebook first shows the static figure (a
 checked cell, what lecturers see without running anything), then the widget that redraws the very
-same figure as the slider moves (DESIGN.md section 5).
+same figure as the slider moves, so the two can never disagree.
 
 Shapes: frames (N, H, W, 3) uint8 from ``mrdlib.render``; ``t`` a frame index.
 """
@@ -29,7 +29,8 @@ def _check_t(t: int, n: int) -> int:
     return int(t)
 
 
-def frame_figure(frames, t: int = 0, *, fps: float = 30.0, title: str | None = None, scale: float = 1.0):
+def frame_figure(frames, t: int = 0, *, fps: float = 30.0, title: str | None = None,
+                 scale: float = 1.0):
     """A matplotlib Figure showing frame ``t`` of ``frames``, titled with the time in seconds."""
     from matplotlib.figure import Figure
 
@@ -45,7 +46,8 @@ def frame_figure(frames, t: int = 0, *, fps: float = 30.0, title: str | None = N
     return fig
 
 
-def comparison_figure(frame_sets, t: int = 0, *, titles=None, fps: float = 30.0, scale: float = 1.0):
+def comparison_figure(frame_sets, t: int = 0, *, titles=None, fps: float = 30.0,
+                      scale: float = 1.0):
     """A Figure with frame ``t`` of several dances side by side (shorter ones hold their last
     frame), each panel titled (e.g. "ground truth", "stage 1", "stage 2")."""
     from matplotlib.figure import Figure
@@ -108,7 +110,8 @@ def _scrubber(n: int, fps: float, draw, description: str):
 
 def frame_scrubber(frames, *, fps: float = 30.0, title: str | None = None, step: int = 1,
                    scale: float = 1.0):
-    """An ipywidgets box (Play + slider + image) over ``frames[::step]``, drawing ``frame_figure``."""
+    """An ipywidgets box (Play + slider + image) over ``frames[::step]``, drawing
+    ``frame_figure``."""
     f = _check_frames(frames)[::step]
     return _scrubber(len(f), fps / step, lambda t: frame_figure(f, t, fps=fps / step, title=title,
                                                                scale=scale), "frame")
@@ -129,5 +132,6 @@ def comparison_scrubber(motions_or_frames, *, titles=None, fps: float | None = N
     rate = fps or float(getattr(next(iter(motions_or_frames)), "fps", 30.0))
     sets = [s[::step] for s in sets]
     n = max(len(s) for s in sets)
-    return _scrubber(n, rate / step, lambda t: comparison_figure(sets, t, titles=titles, fps=rate / step,
-                                                                 scale=scale), "frame")
+    return _scrubber(n, rate / step, lambda t: comparison_figure(sets, t, titles=titles,
+                                                                 fps=rate / step, scale=scale),
+                     "frame")

@@ -32,6 +32,7 @@
 
 # %%
 import os
+from importlib.metadata import version  # reads versions without importing (and fixing OpenGL)
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -39,9 +40,9 @@ from IPython.display import Image, display
 
 import mrdlib
 from mrdlib import render, rotations
-from mrdlib.render import widgets
 from mrdlib.data import aistpp
 from mrdlib.motion import CONTACT_SLICE, MOTION_DIM, ROOT_SLICE, ROT_SLICE, Motion
+from mrdlib.render import widgets
 from mrdlib.skeleton import FOOT_JOINTS, SMPL24, forward_kinematics
 
 mrdlib.setup_notebook()
@@ -59,8 +60,6 @@ REAL = os.path.join("..", "data_stubs", "aistpp_real", "motions")
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-from importlib.metadata import version  # reads versions without importing (and fixing OpenGL)
-
 for name in ("numpy", "scipy", "torch", "librosa", "matplotlib", "pyrender", "trimesh", "PyOpenGL",
              "imageio-ffmpeg", "ipywidgets"):
     print(f"{name:15s} {version(name)}")
@@ -94,7 +93,8 @@ rest = SMPL24.rest_joints() + np.array([0.0, 0.95, 0.0])    # (24, 3): the pelvi
 fig = plt.figure(figsize=(11, 5.5))
 for k, view in enumerate(("front", "three_quarter")):
     ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-    render.plot_skeleton(rest, ax, labels="index", view=view, title=f"SMPL 24 joints, rest pose ({view} view)")
+    render.plot_skeleton(rest, ax, labels="index", view=view,
+                         title=f"SMPL 24 joints, rest pose ({view} view)")
 plt.show()
 print("height of the rest pose (m):", round(float(rest[:, 1].max() - rest[:, 1].min()), 3))
 print("leaves of the tree:", [SMPL24.names[j] for j in range(24) if not SMPL24.children(j)])
@@ -107,7 +107,8 @@ print("leaves of the tree:", [SMPL24.names[j] for j in range(24) if not SMPL24.c
 # rotated offset:
 #
 # $$R_0 = L_0,\quad p_0 = r; \qquad
-#   R_i = R_{\text{par}(i)}\, L_i,\quad p_i = R_{\text{par}(i)}\, o_i + p_{\text{par}(i)} \quad (i > 0).$$
+#   R_i = R_{\text{par}(i)}\, L_i,\quad
+#   p_i = R_{\text{par}(i)}\, o_i + p_{\text{par}(i)} \quad (i > 0).$$
 #
 # $R_i$ is joint $i$'s global rotation and $p_i$ its global position. Note that joint $i$'s own
 # rotation $L_i$ does not move $p_i$: it moves $i$'s children. AIST++ stores $L_i$ as
@@ -163,7 +164,8 @@ print("largest bone-length change over the dance (m):",
 # %%
 print(motion.meta["name"], f"{len(motion)} frames at {motion.fps:g} fps = {motion.duration:.1f} s")
 print("rotations", motion.rotations.shape, " root", motion.root.shape)
-print("pelvis height range (m):", motion.root[:, 1].min().round(3), "to", motion.root[:, 1].max().round(3))
+print("pelvis height range (m):", motion.root[:, 1].min().round(3), "to",
+      motion.root[:, 1].max().round(3))
 print("floor (lowest joint, m):", joints[..., 1].min().round(3))
 
 # %% [markdown]
@@ -246,7 +248,8 @@ ratio = contacts.mean(axis=0)
 for j, q in zip(FOOT_JOINTS, ratio):
     print(f"contact ratio of {SMPL24.names[j]:12s}: {q:.2f}")
 back = Motion.from_vector(vec, fps=30)
-print("from_vector(to_vector) joints equal to 1e-5 m:", bool(np.abs(back.joints() - m30.joints()).max() < 1e-5))
+print("from_vector(to_vector) joints equal to 1e-5 m:",
+      bool(np.abs(back.joints() - m30.joints()).max() < 1e-5))
 
 # %%
 t = np.arange(len(m30)) / m30.fps

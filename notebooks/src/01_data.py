@@ -144,7 +144,8 @@ for split in aistpp.SPLITS:
 fd_root = os.path.join(DATA, "finedance")
 track = sorted(os.listdir(os.path.join(fd_root, "motion")))[0]
 a = np.load(os.path.join(fd_root, "motion", track))
-print("FineDance", track, a.shape, a.dtype, "->", finedance.load_motion(os.path.join(fd_root, "motion", track)).fps, "fps")
+print("FineDance", track, a.shape, a.dtype, "->",
+      finedance.load_motion(os.path.join(fd_root, "motion", track)).fps, "fps")
 latents = json.load(open(os.path.join(aist_root, "synth_latents.json")))
 print("latents of", names[0][:-4], "->", sorted(latents["sequences"][names[0][:-4]])[:8], "...")
 
@@ -163,11 +164,13 @@ print("latents of", names[0][:-4], "->", sorted(latents["sequences"][names[0][:-
 feats = audio.music_features(song.audio, song.sr)
 sl = audio.FEATURE_SLICES
 beats, tempo = audio.beat_track(song.audio, song.sr)
-print("features:", feats.shape, "at", audio.FEATURE_FPS, "fps; slices:", {k: (v.start, v.stop) for k, v in sl.items()})
+print("features:", feats.shape, "at", audio.FEATURE_FPS, "fps; slices:",
+      {k: (v.start, v.stop) for k, v in sl.items()})
 print(f"tempo: librosa {tempo:.1f} BPM, truth {lat['tempo_bpm']:.1f} BPM")
 diff = beats[:, None] - lat["beat_times"][None]
 offset = diff[np.arange(len(beats)), np.abs(diff).argmin(1)]          # librosa - nearest true beat
-print(f"librosa beats: {len(beats)}, median offset from the nearest true beat {1000 * np.median(offset):+.0f} ms")
+print(f"librosa beats: {len(beats)}, median offset from the nearest true beat "
+      f"{1000 * np.median(offset):+.0f} ms")
 
 # %%
 t = np.arange(len(feats)) / audio.FEATURE_FPS
@@ -180,10 +183,13 @@ ax[0].plot(beats, np.full(len(beats), 0.95 * feats[:, sl["onset_env"]].max()), "
 ax[0].set_ylabel("onset strength")
 ax[0].legend(loc="upper right", fontsize=8, ncol=3)
 ax[0].set_title(f"{synth.STYLE_NAMES['HO']} song, {lat['tempo_bpm']:.1f} BPM")
-ax[1].imshow(feats[:, sl["mfcc"]].T, aspect="auto", origin="lower", extent=[0, t[-1], 0, 20], cmap="magma")
+ax[1].imshow(feats[:, sl["mfcc"]].T, aspect="auto", origin="lower", extent=[0, t[-1], 0, 20],
+             cmap="magma")
 ax[1].set_ylabel("MFCC index")
-ax[2].imshow(feats[:, sl["chroma"]].T, aspect="auto", origin="lower", extent=[0, t[-1], 0, 12], cmap="viridis")
-ax[2].set_yticks(np.arange(12) + 0.5, ["C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B"], fontsize=7)
+ax[2].imshow(feats[:, sl["chroma"]].T, aspect="auto", origin="lower", extent=[0, t[-1], 0, 12],
+             cmap="viridis")
+ax[2].set_yticks(np.arange(12) + 0.5,
+                 ["C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B"], fontsize=7)
 ax[2].set_ylabel("chroma")
 ax[2].set_xlabel("time (s)")
 for b in lat["downbeat_times"][1:]:
@@ -203,7 +209,8 @@ plt.show()
 #
 # Bailando's **Beat Align Score** (BAS) finds the dance's beats as the strict local minima of the
 # mean joint speed, smoothed with a Gaussian of $\sigma = 1/12$ s, and scores each music beat $b$
-# by its distance to the nearest motion beat (PROTOCOL.md):
+# by its distance to the nearest motion beat (the evaluation protocol, implemented in
+# `mrdlib.metrics.beats`):
 #
 # $$\mathrm{BAS} = \frac{1}{|B_m|} \sum_{b \in B_m}
 #   \exp\Big(-\frac{\min_{d \in B_d} (d - b)^2}{2 \sigma^2}\Big), \qquad \sigma = 0.05\ \text{s}.$$
@@ -273,7 +280,8 @@ def front_view(ax, joints_frame, title):
     x = c * j[:, 0] - s_ * j[:, 2]
     for i, parent in enumerate(SMPL24.parents):
         if parent >= 0:
-            side = "C0" if SMPL24.names[i].startswith("left") else ("C1" if SMPL24.names[i].startswith("right") else "0.4")
+            side = ("C0" if SMPL24.names[i].startswith("left")
+                    else ("C1" if SMPL24.names[i].startswith("right") else "0.4"))
             ax.plot([x[i], x[parent]], [j[i, 1], j[parent, 1]], color=side, lw=2.5)
     ax.set_xlim(-0.9, 0.9)
     ax.set_ylim(-0.05, 1.85)
@@ -296,7 +304,7 @@ plt.show()
 # %% [markdown]
 # The real break-dance take goes down to the floor and keeps its feet moving (hardly any foot
 # contact); the synthetic break style stays upright (top-rock) and plants a foot on most beats.
-# Across the four real takes in `shared/data` (two break, two jazz ballet) the picture is mixed:
+# Across four real AIST++ takes (two break, two jazz ballet) the picture is mixed:
 # `benchmarks/results/synth_world.json` records mean speed and contact ratios of both worlds.
 
 # %% [markdown]
@@ -309,7 +317,8 @@ plt.show()
 
 # %%
 def bar_speed(song):
-    """(n_bars_inside,) mean joint speed of each bar that starts at t >= 0 and ends before the end."""
+    """(n_bars_inside,) mean joint speed of each bar that starts at t >= 0 and ends before
+    the end."""
     # your code here: joints -> per-frame speed -> average over the frames of each bar
     return np.zeros(0)
 
@@ -327,7 +336,8 @@ def check_bar_speed(fn):
     if got.shape != ref.shape:
         print(f"not yet: expected {ref.shape[0]} bar speeds, found shape {got.shape}")
     elif not np.allclose(got, ref, rtol=0.05, atol=0.02):
-        print("not yet: the shapes match, the values do not (frames of bar k: round(start * fps) ...)")
+        print("not yet: the shapes match, the values do not "
+              "(frames of bar k: round(start * fps) ...)")
     else:
         r = np.corrcoef(ref, s.latents["bar_energy"][keep])[0, 1]
         print(f"correct: correlation of bar speed with bar energy = {r:.2f}")

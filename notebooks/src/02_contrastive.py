@@ -41,12 +41,22 @@ import matplotlib.pyplot as plt
 import torch
 
 import mrdlib
-from mrdlib.course import zoo
 from mrdlib.audio import load_audio
-from mrdlib.contrastive import (ContrastiveConfig, ContrastiveModel, MusicEncoder,
-                                MusicEncoderConfig, embed_motion, embed_music, info_nce,
-                                log_power_spectrogram, retrieval_metrics, retrieve,
-                                similarity_matrix, temperature)
+from mrdlib.contrastive import (
+    ContrastiveConfig,
+    ContrastiveModel,
+    MusicEncoder,
+    MusicEncoderConfig,
+    embed_motion,
+    embed_music,
+    info_nce,
+    log_power_spectrogram,
+    retrieval_metrics,
+    retrieve,
+    similarity_matrix,
+    temperature,
+)
+from mrdlib.course import zoo
 from mrdlib.data import synth
 
 profile = mrdlib.setup_notebook()
@@ -67,7 +77,8 @@ profile = mrdlib.setup_notebook()
 data = zoo.contrastive_data()
 for name, ws in (("train", data.train), ("val", data.val), ("test", data.test)):
     print(f"{name:5s}: {len(ws):4d} windows from {len(set(ws.seq)):2d} dances to "
-          f"{len(set(ws.music_id)):2d} songs; motion {ws.motion.shape[1:]}, music {ws.music.shape[1:]}")
+          f"{len(set(ws.music_id)):2d} songs; motion {ws.motion.shape[1:]}, "
+          f"music {ws.music.shape[1:]}")
 
 # %% [markdown]
 # ## 2. The motion encoder (MoMask's shape)
@@ -98,7 +109,8 @@ with torch.no_grad():
     same = torch.allclose(model0.motion_encoder(x), model0.motion_encoder(shifted), atol=1e-5)
 print("motion windows", tuple(x.shape), "-> tokens", tuple(tokens.shape),
       "-> embedding", tuple(model0.motion_encoder(x).shape))
-print("dilations per Resnet1D:", [b.conv_dilated.dilation[0] for b in model0.motion_encoder.backbone.net[3]])
+print("dilations per Resnet1D:",
+      [b.conv_dilated.dilation[0] for b in model0.motion_encoder.backbone.net[3]])
 print("same embedding after moving the dancer 1 m:", same)
 
 # %% [markdown]
@@ -122,7 +134,8 @@ ax.set(title="Log power spectrogram, 2 s of synthetic house (n_fft 512, hop 353)
 plt.show()
 
 # %%
-spec_encoder = MusicEncoder(MusicEncoderConfig(kind="spectrogram", resnet_width=8, head_dim=64)).eval()
+spec_encoder = MusicEncoder(MusicEncoderConfig(kind="spectrogram", resnet_width=8,
+                                               head_dim=64)).eval()
 with torch.no_grad():
     e = spec_encoder(torch.as_tensor(wav16)[None])
 print("spectrogram", tuple(spec.shape), "-> ResNet-18 + head + adaptive layer ->", tuple(e.shape))
@@ -166,7 +179,8 @@ g = torch.Generator().manual_seed(0)
 m = torch.nn.functional.normalize(torch.randn(8, 16, generator=g), dim=-1)
 d = torch.nn.functional.normalize(m + 0.8 * torch.randn(8, 16, generator=g), dim=-1)
 print(f"mean cosine of pairs {float((m * d).sum(1).mean()):.2f}, of non-pairs "
-      f"{float((m @ d.T).fill_diagonal_(0).sum() / 56):.2f}; chance loss log(8) = {math.log(8):.3f}")
+      f"{float((m @ d.T).fill_diagonal_(0).sum() / 56):.2f}; "
+      f"chance loss log(8) = {math.log(8):.3f}")
 for tau in (1.0, 0.3, 0.07, 0.01):
     print(f"tau = {tau:5.2f}: loss = {float(info_nce(m, d, torch.tensor(math.log(1 / tau)))):.3f}")
 
@@ -185,12 +199,14 @@ hist = model.meta["history"]
 print(f"{len(hist['epoch'])} epochs; loss {hist['loss'][0]:.2f} -> {hist['loss'][-1]:.2f}; "
       f"validation recall@1 {hist['val_recall_at_1'][0]:.2f} -> {hist['val_recall_at_1'][-1]:.2f}")
 print(f"temperature: 0.070 -> {temperature(model.logit_scale):.3f} "
-      f"(logit_scale {float(model.logit_scale.detach()):.2f}, at most log 100 = {math.log(100):.2f})")
+      f"(logit_scale {float(model.logit_scale.detach()):.2f}, "
+      f"at most log 100 = {math.log(100):.2f})")
 
 # %%
 fig, axes = plt.subplots(1, 3, figsize=(11, 3))
 axes[0].plot(hist["epoch"], hist["loss"], marker="o")
-axes[0].axhline(math.log(ContrastiveConfig.tiny().train.batch_size), ls="--", c="gray", label="chance")
+axes[0].axhline(math.log(ContrastiveConfig.tiny().train.batch_size), ls="--", c="gray",
+                label="chance")
 axes[0].set(title="InfoNCE loss (training)", xlabel="epoch", ylabel="loss (nats)")
 axes[0].legend()
 axes[1].plot(hist["epoch"], hist["val_recall_at_1"], marker="o", c="C2")
@@ -222,7 +238,8 @@ n = rows[0][1].n_candidates
 print(f"{n} held-out candidates per query")
 print(f"{'':14s} {'R@1':>6s} {'R@5':>6s} {'R@10':>6s} {'median rank':>12s}")
 for name, r in rows:
-    print(f"{name:14s} {r.recall_at_1:6.3f} {r.recall_at_5:6.3f} {r.recall_at_10:6.3f} {r.median_rank:12.1f}")
+    print(f"{name:14s} {r.recall_at_1:6.3f} {r.recall_at_5:6.3f} {r.recall_at_10:6.3f} "
+          f"{r.median_rank:12.1f}")
 print(f"{'chance':14s} {1 / n:6.3f} {5 / n:6.3f} {10 / n:6.3f} {(n + 1) / 2:12.1f}")
 
 # %% [markdown]
@@ -234,7 +251,8 @@ print(f"{'chance':14s} {1 / n:6.3f} {5 / n:6.3f} {10 / n:6.3f} {(n + 1) / 2:12.1
 music_emb, motion_emb = embed_music(model, data.test), embed_motion(model, data.test)
 idx, scores = retrieve(music_emb[:3], motion_emb, k=3)
 for q in range(3):
-    hits = ", ".join(f"{j:2d} ({s:.2f}{' = partner' if j == q else ''})" for j, s in zip(idx[q], scores[q]))
+    hits = ", ".join(f"{j:2d} ({s:.2f}{' = partner' if j == q else ''})"
+                     for j, s in zip(idx[q], scores[q]))
     print(f"music window {q}: {hits}")
 idx_x, _ = retrieve(music_emb, motion_emb, k=3, exclude=(data.test.music_id, data.test.music_id))
 print("with the own song excluded, any retrieved window from the query's song:",

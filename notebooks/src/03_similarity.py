@@ -35,9 +35,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import mrdlib
+from mrdlib.contrastive import (
+    diagonal_score,
+    raw_motion_features,
+    raw_music_features,
+    retrieval_metrics,
+    similarity_matrix,
+)
 from mrdlib.course import zoo
-from mrdlib.contrastive import (diagonal_score, raw_motion_features, raw_music_features,
-                                retrieval_metrics, similarity_matrix)
 
 profile = mrdlib.setup_notebook()
 
@@ -148,7 +153,8 @@ for name, S in (("true pairs", S_learned), ("shuffled pairs", S_shuffled),
     print(f"{name:21s} diagonal score {diagonal_score(S):6.2f}")
 
 # %%
-show_pair([S_shuffled, S_within], ["learnt, partners shuffled", "learnt, partner = next moment of the song"],
+show_pair([S_shuffled, S_within],
+          ["learnt, partners shuffled", "learnt, partner = next moment of the song"],
           "The same learnt similarities with the pairing broken")
 
 # %% [markdown]

@@ -34,14 +34,17 @@
 # %%
 import os
 
+import ipywidgets as widgets
 import matplotlib.pyplot as plt
 import numpy as np
 
 import mrdlib
+from mrdlib import rotations as rot
 from mrdlib.data import aistpp
 from mrdlib.graph import ClipBank, GraphConfig, algorithm1_pair, build_edges, pair_loop_edges
 from mrdlib.graph.bank import heading_normalised_features
 from mrdlib.graph.edges import forbidden_targets, thresholds
+from mrdlib.motion import Motion
 from mrdlib.skeleton import SMPL24
 
 mrdlib.setup_notebook()
@@ -63,7 +66,8 @@ ds = aistpp.AISTDataset(os.path.join(DATA, "aistpp"))
 names = ds.names()
 motions = [ds.load(n) for n in names]
 bank = ClipBank.from_motions(motions, clip_len=30, names=names)
-print("takes:", len(bank.takes), " clips:", len(bank), " frames per clip:", set(bank.lengths.tolist()))
+print("takes:", len(bank.takes), " clips:", len(bank), " frames per clip:",
+      set(bank.lengths.tolist()))
 print("head_pos", bank.head_pos.shape, " tail_pos", bank.tail_pos.shape)
 
 # %% [markdown]
@@ -79,9 +83,6 @@ print("head_pos", bank.head_pos.shape, " tail_pos", bank.tail_pos.shape)
 # standing still; the stitcher later puts the root back where the previous clip left it.
 
 # %%
-from mrdlib import rotations as rot
-from mrdlib.motion import Motion
-
 take = bank.takes[0].crop(0, 30)
 turn = rot.yaw_matrix(np.float64(np.pi / 2))             # the same dance, turned 90 degrees ...
 r = take.rotations.copy()
@@ -96,7 +97,8 @@ for m, color, label in ((take, "tab:blue", "recorded"), (moved, "tab:orange", "t
             if par >= 0:
                 a.plot(p[[par, c], 0], p[[par, c], 2], color=color, lw=1.5,
                        label=label if c == 1 else None)
-ax[0].set(title="last frame, world frame (top view)", xlabel="x (m)", ylabel="z (m)", aspect="equal")
+ax[0].set(title="last frame, world frame (top view)", xlabel="x (m)", ylabel="z (m)",
+          aspect="equal")
 ax[1].set(title="heading-normalised: identical", xlabel="x (m)", ylabel="z (m)", aspect="equal")
 ax[0].legend(loc="upper left")
 fig.tight_layout()
@@ -129,7 +131,8 @@ def best_candidate(i):
     """The clip j (not overlapping i, not its natural successor) passing the most joints."""
     bad = forbidden_targets(bank, np.array([i]))[0]
     bad[bank.natural_successor()[i]] = True
-    counts = [algorithm1_pair(bank, i, j, config).n_pass if not bad[j] else -1 for j in range(len(bank))]
+    counts = [algorithm1_pair(bank, i, j, config).n_pass if not bad[j] else -1
+              for j in range(len(bank))]
     return int(np.argmax(counts))
 
 
@@ -206,13 +209,15 @@ succ = bank.natural_successor()
 vectorised = set(zip(edges.src[~edges.natural].tolist(), edges.dst[~edges.natural].tolist()))
 literal = {(a, b) for a, b in loop if succ[a] != b}
 print("vectorised == literal per-pair loop:", vectorised == literal)
-print(f"edges: {len(edges)} = {int(edges.natural.sum())} natural + {int((~edges.natural).sum())} synthetic"
+print(f"edges: {len(edges)} = {int(edges.natural.sum())} natural + "
+      f"{int((~edges.natural).sum())} synthetic"
       f" (of {len(bank) * (len(bank) - 1)} ordered pairs)")
 
 
 # %%
 def edge_figure(bank, n_mean, min_joints):
-    """Adjacency matrix of the synthetic edges for Algorithm 1 with N = n_mean and T = min_joints."""
+    """Adjacency matrix of the synthetic edges for Algorithm 1 with N = n_mean and
+    T = min_joints."""
     cfg = GraphConfig(n_mean=n_mean, min_joints=min_joints)
     e = build_edges(bank, cfg)
     a = np.zeros((len(bank), len(bank)))
@@ -236,15 +241,13 @@ print("synthetic edges with N=4, T=16:", int((~e.natural).sum()))
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-import ipywidgets as widgets
-
-
 def _show(n_mean=4, min_joints=16):
     edge_figure(bank, n_mean, min_joints)
     plt.show()
 
 
-widgets.interact(_show, n_mean=widgets.IntSlider(4, 1, 8), min_joints=widgets.IntSlider(16, 8, 24));
+sliders = widgets.interact(_show, n_mean=widgets.IntSlider(4, 1, 8),
+                           min_joints=widgets.IntSlider(16, 8, 24))
 
 # %% [markdown]
 # ## 4. How many edges survive

@@ -39,8 +39,8 @@ import numpy as np
 import mrdlib
 from mrdlib.data import aistpp
 from mrdlib.graph import ClipBank, Edges, GraphConfig, MotionGraph, largest_scc, random_walk
-from mrdlib.render.figures import draw_pruning
 from mrdlib.graph.prune import scc_labels
+from mrdlib.render.figures import draw_pruning
 
 mrdlib.setup_notebook()
 DATA = os.environ.get("MRD_DATA", os.path.join("..", "data_stubs"))
@@ -89,7 +89,8 @@ pruned = graph.prune()
 before, after = graph.stats(), pruned.stats()
 print("            nodes  edges  natural  synthetic  dead ends")
 for name, s in (("before", before), ("after ", after)):
-    print(f"{name}  {s.n_nodes:7d} {s.n_edges:6d} {s.n_natural:8d} {s.n_synthetic:10d} {s.n_dead_ends:10d}")
+    print(f"{name}  {s.n_nodes:7d} {s.n_edges:6d} {s.n_natural:8d} {s.n_synthetic:10d} "
+          f"{s.n_dead_ends:10d}")
 print(f"kept fraction: {pruned.kept_fraction:.3f}  (removed {1 - pruned.kept_fraction:.1%})")
 
 # %%
@@ -113,7 +114,8 @@ fig, ax = plt.subplots(figsize=(6, 6))
 draw_pruning(pruned, ax=ax, seed=0)
 plt.show()
 removed = np.setdiff1d(graph.nodes, pruned.nodes)
-print("removed clips:", len(removed), " e.g. takes", sorted({bank.names[t] for t in bank.take[removed[:3]]}))
+print("removed clips:", len(removed), " e.g. takes",
+      sorted({bank.names[t] for t in bank.take[removed[:3]]}))
 
 # %% [markdown]
 # ## 4. Kept fraction against the thresholds
@@ -137,7 +139,8 @@ ax.axhline(1 - 0.170, color="gray", ls="--", lw=1)
 ax.text(Ts[0], 1 - 0.170 + 0.02, "paper, AIST++ (17.0% removed)", fontsize=8)
 ax.axhline(1 - 0.475, color="gray", ls=":", lw=1)
 ax.text(Ts[0], 1 - 0.475 + 0.02, "paper, FineDance (47.5% removed)", fontsize=8)
-ax.set(title="clips kept by pruning", xlabel="joint count T (of 24)", ylabel="kept fraction", ylim=(0, 1.05))
+ax.set(title="clips kept by pruning", xlabel="joint count T (of 24)", ylabel="kept fraction",
+       ylim=(0, 1.05))
 ax.legend(loc="lower left", fontsize=8)
 plt.show()
 print("kept fraction, rows = floor, columns = T", Ts)
@@ -166,10 +169,12 @@ def steps_until_stuck(edges, n_nodes, start, rng, max_steps=2000):
 
 rng = np.random.default_rng(0)
 stuck = [steps_until_stuck(graph.edges, len(graph), s, rng) for s in range(len(graph))]
-print(f"unpruned: walks from all {len(graph)} clips, {np.mean(np.array(stuck) < 2000):.0%} get stuck, "
+print(f"unpruned: walks from all {len(graph)} clips, "
+      f"{np.mean(np.array(stuck) < 2000):.0%} get stuck, "
       f"median {int(np.median(stuck))} steps")
 walk = random_walk(pruned.edges, len(pruned), 2000, seed=0)
-print("pruned: a 2000-step walk visits", len(np.unique(walk)), "of", len(pruned), "clips, never stuck")
+print("pruned: a 2000-step walk visits", len(np.unique(walk)), "of", len(pruned),
+      "clips, never stuck")
 
 # %% [markdown]
 # The pruned graph is built once and saved as `.npz` arrays plus a `.json` description (no
@@ -179,7 +184,8 @@ print("pruned: a 2000-step walk visits", len(np.unique(walk)), "of", len(pruned)
 with tempfile.TemporaryDirectory() as tmp:
     pruned.save(os.path.join(tmp, "stub_graph"))
     loaded = MotionGraph.load(os.path.join(tmp, "stub_graph"))
-print("loaded == saved:", loaded.stats() == pruned.stats(), np.array_equal(loaded.nodes, pruned.nodes),
+print("loaded == saved:", loaded.stats() == pruned.stats(),
+      np.array_equal(loaded.nodes, pruned.nodes),
       f"kept fraction {loaded.kept_fraction:.3f}")
 
 # %% [markdown]

@@ -43,13 +43,20 @@ import mrdlib
 from mrdlib import audio, render
 from mrdlib.course import zoo
 from mrdlib.data import aistpp, synth
-from mrdlib.graph import (beam_search, emission_matrix, top_k_candidates, transition_costs,
-                          viterbi)
+from mrdlib.graph import beam_search, emission_matrix, top_k_candidates, transition_costs, viterbi
 from mrdlib.graph.search import edge_index
-from mrdlib.metrics import beat_align_score
 from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness, velocity_change
-from mrdlib.graph.stage1 import (BEAT_COLUMN, Embedder, Stage1Config, assemble, build_graph,
-                           music_windows, random_walk_motion, stage1)
+from mrdlib.graph.stage1 import (
+    BEAT_COLUMN,
+    Embedder,
+    Stage1Config,
+    assemble,
+    build_graph,
+    music_windows,
+    random_walk_motion,
+    stage1,
+)
+from mrdlib.metrics import beat_align_score
 
 mrdlib.setup_notebook()
 DATA = os.environ.get("MRD_DATA", os.path.join("..", "data_stubs"))
@@ -107,7 +114,8 @@ best = viterbi(E, graph.edges, trans)
 greedy = E.argmin(axis=1)
 nat = graph.natural_next()
 print("Viterbi path:", best.path.tolist())
-print(f"cost {best.cost:.3f}; natural transitions: {int((nat[best.path[:-1]] == best.path[1:]).sum())} "
+print(f"cost {best.cost:.3f}; natural transitions: "
+      f"{int((nat[best.path[:-1]] == best.path[1:]).sum())} "
       f"of {len(best.path) - 1}")
 missing = int((edge_index(graph.edges, len(graph), greedy[:-1], greedy[1:]) < 0).sum())
 print(f"greedy per-window best: emission {E[np.arange(len(E)), greedy].sum():.3f}, but {missing} "
@@ -118,8 +126,8 @@ fig, ax = plt.subplots(figsize=(9, 3.8))
 im = ax.imshow(E.T, aspect="auto", cmap="viridis_r", origin="lower")
 ax.plot(np.arange(len(E)), best.path, "w.-", lw=1, label="Viterbi path")
 ax.plot(np.arange(len(E)), greedy, "rx", ms=4, label="greedy (ignores edges)")
-ax.set(title="emission 1 - cos(music window, clip), with the Viterbi path", xlabel="music window (2 s each)",
-       ylabel="graph clip")
+ax.set(title="emission 1 - cos(music window, clip), with the Viterbi path",
+       xlabel="music window (2 s each)", ylabel="graph clip")
 fig.colorbar(im, ax=ax, label="1 - cos")
 ax.legend(loc="upper right", fontsize=8)
 plt.show()
@@ -140,9 +148,12 @@ E_long = emission_matrix(emb.music(lw), graph.emb)
 v = viterbi(E_long, graph.edges, trans)
 print("search        cost   distinct clips   most uses of one clip")
 for name, res in (("viterbi", v),
-                  ("beam, no penalty", beam_search(E_long, graph.edges, trans, width=16, repetition=0.0)),
-                  ("beam, 0.1 exp(v)", beam_search(E_long, graph.edges, trans, width=16, repetition=0.1))):
-    print(f"{name:16s} {res.cost:6.2f} {len(np.unique(res.path)):10d} {np.bincount(res.path).max():14d}")
+                  ("beam, no penalty",
+                   beam_search(E_long, graph.edges, trans, width=16, repetition=0.0)),
+                  ("beam, 0.1 exp(v)",
+                   beam_search(E_long, graph.edges, trans, width=16, repetition=0.1))):
+    print(f"{name:16s} {res.cost:6.2f} {len(np.unique(res.path)):10d} "
+          f"{np.bincount(res.path).max():14d}")
 
 # %% [markdown]
 # ## 5. Top-k candidates for stage 2
@@ -189,7 +200,8 @@ blend = SmoothingConfig().blend_frames(30)
 for m, j in versions.items():
     seams = windows.bounds[seam_windows, 0]
     r = seam_roughness(j, seams, blend)
-    print(f"{m:9s} seam / inside-clip 99th percentile: mean {r.ratio_mean:.2f}, max {r.ratio_max:.2f}")
+    print(f"{m:9s} seam / inside-clip 99th percentile: mean {r.ratio_mean:.2f}, "
+          f"max {r.ratio_max:.2f}")
 
 # %% [markdown]
 # ## 7. `motion_mg` for a long song
@@ -205,9 +217,12 @@ print(f"2-minute song: {len(long_feats)} music frames -> motion_mg {len(res.moti
       f"{res.motion_mg.fps:.0f} fps; candidates {res.candidates.shape}")
 short = stage1(long_feats[:25], graph, emb)
 print("0.83 s of music ->", len(short.motion_mg), "frames")
-slow, fast = synth.make_song("LO", 10.0, seed=7, tempo_bpm=90), synth.make_song("LO", 10.0, seed=8, tempo_bpm=150)
-both = np.concatenate([audio.music_features(slow.audio, slow.sr), audio.music_features(fast.audio, fast.sr)])
-print("90 bpm then 150 bpm,", len(both), "frames ->", len(stage1(both, graph, emb).motion_mg), "frames")
+slow, fast = (synth.make_song("LO", 10.0, seed=7, tempo_bpm=90),
+              synth.make_song("LO", 10.0, seed=8, tempo_bpm=150))
+both = np.concatenate([audio.music_features(slow.audio, slow.sr),
+                       audio.music_features(fast.audio, fast.sr)])
+print("90 bpm then 150 bpm,", len(both), "frames ->", len(stage1(both, graph, emb).motion_mg),
+      "frames")
 
 # %%
 sheet = render.contact_sheet(res.motion_mg, n=8, cols=4, width=240, height=180)
@@ -237,9 +252,12 @@ def bas(motion, features):
 take_beats = [audio.beat_track(ds.music_path(n), audio.FEATURE_SR)[0] for n in names]
 graph_beats = build_graph([ds.load(n) for n in names], emb, beats=take_beats, beats_per_clip=4)
 res_beats = stage1(long_feats, graph_beats, emb)
-print(f"beat-aligned graph: {len(graph_beats)} clips; windows of {np.diff(res_beats.windows)[:, 0].min()}"
-      f"-{np.diff(res_beats.windows)[:, 0].max()} frames; motion_mg {len(res_beats.motion_mg)} frames")
-rand = np.mean([bas(random_walk_motion(graph, len(long_feats), seed), long_feats) for seed in range(3)])
+print(f"beat-aligned graph: {len(graph_beats)} clips; "
+      f"windows of {np.diff(res_beats.windows)[:, 0].min()}"
+      f"-{np.diff(res_beats.windows)[:, 0].max()} frames; "
+      f"motion_mg {len(res_beats.motion_mg)} frames")
+rand = np.mean([bas(random_walk_motion(graph, len(long_feats), seed), long_feats)
+                for seed in range(3)])
 print("BAS on the 2-minute song (Bailando's direction):")
 print(f"  stage 1, fixed 2 s windows  {bas(res.motion_mg, long_feats):.3f}")
 print(f"  stage 1, beat-aligned clips {bas(res_beats.motion_mg, long_feats):.3f}")

@@ -41,19 +41,27 @@ import torch
 import mrdlib
 from mrdlib import audio
 from mrdlib.course import zoo
+from mrdlib.course.zoo import diffusion
 from mrdlib.data import synth
-from mrdlib.diffusion import (CONDITIONS, condition_attention_matrix, diffusion_loss, generate,
-                              loss_contact, loss_pos, loss_simple, loss_vel, refine, sample_loop)
+from mrdlib.diffusion import (
+    CONDITIONS,
+    condition_attention_matrix,
+    diffusion_loss,
+    generate,
+    loss_pos,
+    loss_simple,
+    refine,
+    sample_loop,
+)
 from mrdlib.diffusion.longform import seam_frames
-from mrdlib.windows import starts_covering
 from mrdlib.diffusion.losses import joints_from_vector
 from mrdlib.diffusion.refine import beats_from_music, condition_pair
 from mrdlib.diffusion.sample import ddim_timesteps, guided_x0
-from mrdlib.course.zoo import diffusion
-from mrdlib.motion import Motion
-from mrdlib.render.mpl import plot_skeleton
 from mrdlib.graph.smoothing import SmoothingConfig, seam_roughness, velocity_change
 from mrdlib.graph.stage1 import Embedder, build_graph, stage1
+from mrdlib.motion import Motion
+from mrdlib.render.mpl import plot_skeleton
+from mrdlib.windows import starts_covering
 
 profile = mrdlib.setup_notebook()
 
@@ -68,9 +76,11 @@ profile = mrdlib.setup_notebook()
 cm = zoo.contrastive()
 model = diffusion(contrastive_model=cm)
 cfg = model.cfg
-print(f"window {cfg.window} frames ({cfg.window / 30:.1f} s), T = {cfg.n_train_steps} diffusion steps, "
+print(f"window {cfg.window} frames ({cfg.window / 30:.1f} s), "
+      f"T = {cfg.n_train_steps} diffusion steps, "
       f"{cfg.sample_steps} DDIM steps, guidance w = {cfg.guidance}")
-print(f"denoiser: d = {cfg.denoiser.d}, {cfg.denoiser.layers} layers; fusion: {cfg.fusion.layers} layer, "
+print(f"denoiser: d = {cfg.denoiser.d}, {cfg.denoiser.layers} layers; "
+      f"fusion: {cfg.fusion.layers} layer, "
       f"K = {cfg.fusion.n_candidates} candidates")
 print("parameters:", sum(p.numel() for p in model.parameters()))
 
@@ -137,7 +147,8 @@ inline = ((x_hat - x0) ** 2).mean()                    # L_simple re-derived her
 print("L_simple inline equals the library:", bool(torch.isclose(inline, loss_simple(x_hat, x0))))
 raw_hat = model.normalizer.inverse_transform(x_hat)
 print("L_pos from FK of the unnormalised vectors:",
-      round(loss_pos(joints_from_vector(raw_hat), joints_from_vector(model.normalizer.inverse_transform(x0))).item(), 4))
+      round(loss_pos(joints_from_vector(raw_hat),
+                     joints_from_vector(model.normalizer.inverse_transform(x0))).item(), 4))
 
 # %% [markdown]
 # ## 4. The pairwise fusion of four conditions
@@ -168,13 +179,15 @@ starts = starts_covering(len(feats), W, W)[:-1]
 win = lambda a: torch.as_tensor(np.stack([a[s:s + W] for s in starts]))  # noqa: E731
 
 conds = {"music": win(feats), "beats": win(beats_from_music(feats)),
-         "candidates": model.encode_candidates(win(cands).permute(0, 2, 1, 3)[:, :cfg.fusion.n_candidates]),
+         "candidates": model.encode_candidates(
+             win(cands).permute(0, 2, 1, 3)[:, :cfg.fusion.n_candidates]),
          "music_emb": torch.as_tensor(model.music_embedder(win(feats).numpy()))}
 with torch.no_grad():
     music_n = (conds["music"] - model.music_mean) / model.music_std
     out = model.fusion({**conds, "music": music_n}, return_weights=True)
 mat = condition_attention_matrix(out).numpy()
-print("memory tokens per window:", out.memory.shape[1], {c: out.segments[c].stop - out.segments[c].start for c in CONDITIONS})
+print("memory tokens per window:", out.memory.shape[1],
+      {c: out.segments[c].stop - out.segments[c].start for c in CONDITIONS})
 print(np.round(mat, 2))
 
 # %%
@@ -182,10 +195,12 @@ fig, ax = plt.subplots(figsize=(4.8, 4))
 im = ax.imshow(mat, cmap="magma", vmin=0, vmax=1)
 ax.set_xticks(range(4), CONDITIONS, rotation=30)
 ax.set_yticks(range(4), CONDITIONS)
-ax.set(title="pairwise fusion: attention share", xlabel="keys (attended condition)", ylabel="queries")
+ax.set(title="pairwise fusion: attention share", xlabel="keys (attended condition)",
+       ylabel="queries")
 for i in range(4):
     for j in range(4):
-        ax.text(j, i, f"{mat[i, j]:.2f}", ha="center", va="center", color="w" if mat[i, j] < 0.5 else "k")
+        ax.text(j, i, f"{mat[i, j]:.2f}", ha="center", va="center",
+                color="w" if mat[i, j] < 0.5 else "k")
 fig.colorbar(im, ax=ax)
 plt.show()
 
@@ -205,7 +220,8 @@ fig, ax = plt.subplots(figsize=(8, 3.2))
 for k in ("total", "simple", "vel", "pos", "contact"):
     y = np.convolve([h[k] for h in hist], np.ones(10) / 10, mode="valid")
     ax.plot(steps[9:], y, label=k)
-ax.set(yscale="log", title="training losses (moving average of 10 steps)", xlabel="step", ylabel="loss")
+ax.set(yscale="log", title="training losses (moving average of 10 steps)", xlabel="step",
+       ylabel="loss")
 ax.legend(fontsize=8, ncol=5)
 plt.show()
 print(f"{len(hist)} steps; total loss first 10: {np.mean([h['total'] for h in hist[:10]]):.3f}, "
@@ -218,7 +234,8 @@ print(f"{len(hist)} steps; total loss first 10: {np.mean([h['total'] for h in hi
 # of always answering that dance's own mean pose:
 
 # %%
-x0_test = torch.as_tensor(model.normalizer.transform(win(test_song.motion.to_vector()[:len(feats)]).numpy()))
+x0_test = torch.as_tensor(model.normalizer.transform(
+    win(test_song.motion.to_vector()[:len(feats)]).numpy()))
 g = torch.Generator().manual_seed(0)
 eps = torch.randn(x0_test.shape, generator=g)
 print("   t | x0_hat error | linear denoiser alone | error of the mean pose")
@@ -237,15 +254,16 @@ with torch.no_grad():
 # that before adding **preconditioning** (the idea of Karras et al. 2022): the model predicts
 #
 # $$\hat x_0 = \underbrace{\mu + k_t\,(x_t - \sqrt{\bar\alpha_t}\,\mu)}_{\text{linear denoiser}}
-#   + F_\theta(x_t, t, c), \qquad k_t = \frac{\sqrt{\bar\alpha_t}\,s^2}{\bar\alpha_t s^2 + 1 - \bar\alpha_t},$$
+#   + F_\theta(x_t, t, c), \qquad
+#   k_t = \frac{\sqrt{\bar\alpha_t}\,s^2}{\bar\alpha_t s^2 + 1 - \bar\alpha_t},$$
 #
 # the best per-dimension linear guess of $x_0$ (a Wiener filter with the training data's mean $\mu$
-# and variance $s^2$) plus a learned residual $F_\theta$ that starts at zero. Near $t = 0$ the filter
-# is the identity, at $t = T$ the mean pose, so the tiny model is never worse than it and the
-# network spends its few steps on what the filter cannot know (compare the two error columns).
-# EDGE (the `paper` profile) does not precondition. The tiny model is still far from EDGE's days
-# of GPU training: sampled from pure noise its dances are poor, which is why the course runs
-# stage 2 as a light SDEdit refinement of `motion_mg` (`mrdlib.profiles.Profile.tiny().refine`).
+# and variance $s^2$) plus a learned residual $F_\theta$ that starts at zero. Near $t = 0$ the
+# filter is the identity, at $t = T$ the mean pose, so the tiny model is never worse than it and the
+# network spends its few steps on what the filter cannot know (compare the two error columns). EDGE
+# (the `paper` profile) does not precondition. The tiny model is still far from EDGE's days of GPU
+# training: sampled from pure noise its dances are poor, which is why the course runs stage 2 as a
+# light SDEdit refinement of `motion_mg` (`mrdlib.profiles.Profile.tiny().refine`).
 
 # %% [markdown]
 # ## 6. The reverse process and guidance
@@ -317,7 +335,8 @@ diff = refine(s1.motion_mg, feats, cands, model, eta=0.0, seed=0)
 loose = refine(s1.motion_mg, feats, cands, model, eta=0.0, seed=0, constrain=False)
 seams = seam_frames(len(feats), W)
 blend = SmoothingConfig().blend_frames(30)
-for name, m in (("joint (constraint)", diff), ("independent windows", loose), ("stage 1 motion_mg", s1.motion_mg)):
+for name, m in (("joint (constraint)", diff), ("independent windows", loose),
+                ("stage 1 motion_mg", s1.motion_mg)):
     sm = seams if m is not s1.motion_mg else s1.stitch.seams
     print(f"{name:20s} {len(m)} frames, seam / inside 99th percentile: "
           f"{seam_roughness(m.joints(), sm, blend).ratio_mean:.2f}")
@@ -329,7 +348,8 @@ fig, ax = plt.subplots(figsize=(8, 3.2))
 for name, m in (("with constraint", diff), ("independent windows", loose)):
     ax.plot(span / 30, velocity_change(m.joints())[span], ".-", label=name)
 ax.axvline(seam / 30, color="gray", ls="--", lw=1)
-ax.set(title="largest joint velocity change around a window seam", xlabel="time (s)", ylabel="m / frame$^2$")
+ax.set(title="largest joint velocity change around a window seam", xlabel="time (s)",
+       ylabel="m / frame$^2$")
 ax.legend(fontsize=8)
 plt.show()
 
@@ -351,7 +371,8 @@ for r, (name, m) in enumerate(rows):
     for c, f in enumerate(frames):
         ax = fig.add_subplot(len(rows), len(frames), r * len(frames) + c + 1, projection="3d")
         plot_skeleton(j[f], ax=ax, title=f"{name}, {f / 30:.0f} s")
-fig.suptitle("stage 1 (top) and stage 2 from pure noise (middle) and from noised motion_mg (bottom)")
+fig.suptitle("stage 1 (top) and stage 2 from pure noise (middle) "
+             "and from noised motion_mg (bottom)")
 fig.tight_layout()
 plt.show()
 for name, m in rows[1:]:

@@ -41,7 +41,9 @@ import numpy as np
 
 import mrdlib
 from mrdlib import metrics
-from mrdlib.data import aistpp, synth
+from mrdlib.course.pipeline import course_world
+from mrdlib.data import aistpp
+from mrdlib.metrics.fid import prepare_sequences
 from mrdlib.metrics.geometric import FEATURES
 from mrdlib.skeleton import SMPL24
 
@@ -61,7 +63,8 @@ REAL = os.path.join(DATA, "aistpp_real", "motions")
 # We use two real AIST++ dances (AIST++ dataset, Google LLC, CC BY 4.0) at 60 fps.
 
 # %%
-real = [aistpp.load_motion(os.path.join(REAL, f)) for f in sorted(os.listdir(REAL)) if f.endswith(".pkl")]
+real = [aistpp.load_motion(os.path.join(REAL, f)) for f in sorted(os.listdir(REAL))
+        if f.endswith(".pkl")]
 dance = real[-1].joints()             # jazz ballet, 9.6 s
 print([m.meta["name"] for m in real], [m.fps for m in real], dance.shape)
 
@@ -130,21 +133,24 @@ plt.show()
 # standard deviation, $F' = (F - \mu_{gt}) / (\sigma_{gt} + 10^{-10})$. Then, with the means
 # $\mu$ and covariances $\Sigma$ of the two sets,
 #
-# $$\mathrm{FID} = \lVert \mu_1 - \mu_2 \rVert^2 + \operatorname{tr}\Sigma_1 + \operatorname{tr}\Sigma_2
+# $$\mathrm{FID} = \lVert \mu_1 - \mu_2 \rVert^2
+#   + \operatorname{tr}\Sigma_1 + \operatorname{tr}\Sigma_2
 #   - 2 \operatorname{tr}\big(\Sigma_1 \Sigma_2\big)^{1/2}, \qquad
 #   \mathrm{Div} = \frac{2}{N(N-1)}\sum_{a<b} \lVert F'_a - F'_b \rVert .$$
 #
 # FID is small when the generated features are distributed like the real ones; Div is the mean
 # pairwise distance of the generated set (a good model is about as diverse as the ground truth).
-# Two checks: a set against itself, and a set shifted by a vector $c$ ($\mathrm{FID} = \lVert c\rVert^2$).
+# Two checks: a set against itself, and a set shifted by a vector $c$
+# ($\mathrm{FID} = \lVert c\rVert^2$).
 
 # %%
 rng = np.random.default_rng(0)
 A = rng.normal(size=(200, 5))
 c = np.array([1.0, 0.0, 2.0, 0.0, 0.0])
-print("FID(A, A) =", round(metrics.fid(A, A), 6) + 0.0, "  FID(A + c, A) =", round(metrics.fid(A + c, A), 6),
-      "  |c|^2 =", c @ c)
-print("Div of the corners of a unit square:", round(metrics.diversity([[0, 0], [1, 0], [0, 1], [1, 1]]), 4))
+print("FID(A, A) =", round(metrics.fid(A, A), 6) + 0.0,
+      "  FID(A + c, A) =", round(metrics.fid(A + c, A), 6), "  |c|^2 =", c @ c)
+print("Div of the corners of a unit square:",
+      round(metrics.diversity([[0, 0], [1, 0], [0, 1], [1, 1]]), 4))
 
 # %% [markdown]
 # ## 5. Beat Align Score: do the dance's accents fall on the music's beats?
@@ -154,17 +160,16 @@ print("Div of the corners of a unit square:", round(metrics.diversity([[0, 0], [
 # $\sigma = 1/12$ s. **Music beats** come from librosa's beat tracker. Bailando's score matches
 # **each music beat** $b \in B_m$ to its nearest motion beat:
 #
-# $$\mathrm{BAS} = \frac{1}{|B_m|}\sum_{b \in B_m} \exp\Big(-\frac{\min_{d \in B_d} (d - b)^2}{2\sigma^2}\Big),
+# $$\mathrm{BAS} = \frac{1}{|B_m|}\sum_{b \in B_m}
+#   \exp\Big(-\frac{\min_{d \in B_d} (d - b)^2}{2\sigma^2}\Big),
 #   \qquad \sigma = 0.05 \text{ s (3 frames at 60 fps)}.$$
 #
 # We need music, so from here on we use the synthetic dance world (notebook 01), where music and
-# dance share tempo and beat phase. We take the course's own world (`mrdlib.course.pipeline.course_world`:
-# 48 songs of 10 s, two dancers each, 30 fps), whose test songs the course models never saw, so
-# that stage 1 and stage 2 can join the table below.
+# dance share tempo and beat phase. We take the course's own world
+# (`mrdlib.course.pipeline.course_world`: 48 songs of 10 s, two dancers each, 30 fps), whose test
+# songs the course models never saw, so that stage 1 and stage 2 can join the table below.
 
 # %%
-from mrdlib.course.pipeline import course_world
-
 world = course_world()
 FPS = world.items[0].motion.fps
 song = world.split("test").items[0]
@@ -181,7 +186,8 @@ fig, ax = plt.subplots(figsize=(10, 3.2))
 ax.plot(t, speed, color="k", lw=1, label="smoothed mean joint speed")
 ax.plot(moves, np.interp(moves, t, speed), "o", color="tab:red", label="motion beats (minima)")
 for i, b in enumerate(music):
-    ax.axvline(b, color="tab:blue", alpha=0.5, lw=1, label="music beats (librosa)" if i == 0 else None)
+    ax.axvline(b, color="tab:blue", alpha=0.5, lw=1,
+               label="music beats (librosa)" if i == 0 else None)
 ax.set_xlabel("time (s)")
 ax.set_ylabel("speed (m/s)")
 ax.set_title("Motion beats against music beats, one synthetic song")
@@ -204,7 +210,8 @@ plt.show()
 # %%
 rng = np.random.default_rng(1)
 jittered = joints + rng.normal(0, 0.02, joints.shape)
-print("PFC ground truth:", round(metrics.pfc(joints, FPS), 3), "  with 2 cm jitter:", round(metrics.pfc(jittered, FPS), 3))
+print("PFC ground truth:", round(metrics.pfc(joints, FPS), 3), "  with 2 cm jitter:",
+      round(metrics.pfc(jittered, FPS), 3))
 print("foot skating ratio:", round(metrics.foot_skating_ratio(joints, FPS), 3), " jittered:",
       round(metrics.foot_skating_ratio(jittered, FPS), 3))
 
@@ -226,14 +233,16 @@ still = np.repeat(dance[:1], 60, axis=0)             # the first pose, held for 
 ee = metrics.kinetic_features(still).reshape(24, 3)[:, 2]
 dist = np.linalg.norm(still[0] - still[0, 0], axis=-1)
 print("EE / distance from start root, motionless pose:", np.round(ee[1:6] / dist[1:6], 3))
-print("corrected protocol, same pose: max EE =", metrics.kinetic_features(still, protocol="corrected").max())
+print("corrected protocol, same pose: max EE =",
+      metrics.kinetic_features(still, protocol="corrected").max())
 
 # %%
 k_all = metrics.kinetic_features(dance).reshape(24, 3)
 mean_dist = np.linalg.norm(dance - dance[:1, :1], axis=-1).mean(axis=0)
 fig, ax = plt.subplots(figsize=(5, 4))
 ax.plot(mean_dist, k_all[:, 2], "o", label="joints of a real dance")
-ax.plot([0, mean_dist.max()], [0, 3540 * mean_dist.max()], "--", color="gray", label="3540 x distance")
+ax.plot([0, mean_dist.max()], [0, 3540 * mean_dist.max()], "--", color="gray",
+        label="3540 x distance")
 ax.set_xlabel("mean distance from the start root (m)")
 ax.set_ylabel("EE feature")
 ax.set_title("The EE quirk: EE tracks position")
@@ -251,7 +260,8 @@ plt.show()
 for proto in ("bailando", "corrected"):
     g_ = metrics.geometric_features(dance, fps=60, protocol=proto)
     k_ = metrics.kinetic_features(dance, fps=60, protocol=proto)
-    print(f"{proto:9s} fast(root) fires on {g_[31]:.3f} of frames; mean EE = {k_[2::3].mean():9.1f};"
+    print(f"{proto:9s} fast(root) fires on {g_[31]:.3f} of frames; "
+          f"mean EE = {k_[2::3].mean():9.1f};"
           f"  {metrics.get_protocol(proto).label}")
 
 # %% [markdown]
@@ -310,7 +320,8 @@ rows = {
     "Time-shuffled": [block_shuffle(j, int(FPS), rng) for j in gt],
     "Noise": [random_walk(len(j), rng) for j in gt],
 }
-print(len(pool), "dances in the pool;", len(gt), "test dances of", len({s.latents["song"] for s in test}), "songs")
+print(len(pool), "dances in the pool;", len(gt), "test dances of",
+      len({s.latents["song"] for s in test}), "songs")
 
 
 # %% [markdown]
@@ -324,8 +335,8 @@ print(len(pool), "dances in the pool;", len(gt), "test dances of", len({s.latent
 def method_rows(test_songs):
     """Generated rows of the methods, {name: list of (T, 24, 3) joints}, one per test song."""
     from mrdlib.course import zoo
-    from mrdlib.diffusion.refine import refine
     from mrdlib.course.pipeline import MotionRAGDiff
+    from mrdlib.diffusion.refine import refine
 
     pipe = MotionRAGDiff.fit()                      # the course models (zoo cache)
     only = zoo.diffusion(retrieval=False)           # the diffusion-only baseline
@@ -362,11 +373,10 @@ print(table.to_markdown())
 # as the jitter does, never lie down, and so on:
 
 # %%
-from mrdlib.metrics.fid import prepare_sequences
-
 pool_60, _ = prepare_sequences(pool, "pool", FPS)       # the 60 fps view the table used
 G_pool = metrics.feature_matrix(pool_60, "geometric")
-print("geometric tests that never vary in the pool:", (np.flatnonzero(G_pool.std(axis=0) == 0) + 1).tolist())
+print("geometric tests that never vary in the pool:",
+      (np.flatnonzero(G_pool.std(axis=0) == 0) + 1).tolist())
 print("the same tests in the jittered set, mean firing rate:",
       np.round(metrics.feature_matrix(prepare_sequences(rows["Jittered"], "j", FPS)[0], "geometric")
                [:, G_pool.std(axis=0) == 0].mean(axis=0), 3).tolist())
@@ -376,8 +386,8 @@ print("the same tests in the jittered set, mean firing rate:",
 # for small or synthetic pools: read FID_g together with the list above. (PFC is exactly 0 for
 # the synthetic ground truth because its dancers keep one foot perfectly planted.)
 #
-# The published tables, for comparison of format and trends (from shared/PROTOCOL.md; see
-# References):
+# The published tables, for comparison of format and trends (stored in `mrdlib.metrics.evaluate`;
+# see References):
 
 # %%
 print(metrics.PUBLISHED_AISTPP.to_markdown())
@@ -391,7 +401,8 @@ for ax, col in zip(axes, ("FID_k", "BAS", "PFC")):
     ax.bar(names, [table.value(n, col) for n in names], color="tab:gray")
     ax.set_title(col + (" (lower is better)" if col != "BAS" else " (higher is better)"))
     ax.tick_params(axis="x", rotation=30, labelsize=8)
-fig.suptitle("Each metric sees something else: shuffling hurts FID_k and BAS, jitter and cuts hurt PFC")
+fig.suptitle("Each metric sees something else: shuffling hurts FID_k and BAS, "
+             "jitter and cuts hurt PFC")
 fig.tight_layout()
 plt.show()
 
@@ -426,7 +437,8 @@ def check_exercise():
     if abs(got - expected) < 1e-9:
         print("Exercise: correct, your BAS equals the library's.")
     else:
-        print(f"Exercise: not yet (your function returns {got:.4f}); see the equation in section 5.")
+        print(f"Exercise: not yet (your function returns {got:.4f}); "
+              "see the equation in section 5.")
 
 
 check_exercise()

@@ -47,13 +47,13 @@ from IPython.display import HTML, display
 
 import mrdlib
 from mrdlib import audio, export, render
-from mrdlib.data import aistpp, synth
-from mrdlib.windows import starts_covering
-from mrdlib.errors import ModelError
 from mrdlib.course.evaluation import evaluate_pipeline
+from mrdlib.course.pipeline import MotionRAGDiff, course_world
+from mrdlib.data import aistpp, synth
+from mrdlib.errors import ModelError
 from mrdlib.metrics import beat_align_score, joint_speed, music_beats, pfc
 from mrdlib.motion import Motion
-from mrdlib.course.pipeline import MotionRAGDiff, course_world
+from mrdlib.windows import starts_covering
 
 mrdlib.setup_notebook()
 DATA = os.environ.get("MRD_DATA", os.path.join("..", "data_stubs"))
@@ -72,9 +72,11 @@ FPS = 30
 # %%
 pipe = MotionRAGDiff.fit()
 cfg = pipe.diffusion.cfg
-print(f"profile {pipe.profile}: graph of {len(pipe.graph)} clips of {pipe.graph.bank.clip_len} frames; "
+print(f"profile {pipe.profile}: graph of {len(pipe.graph)} clips of "
+      f"{pipe.graph.bank.clip_len} frames; "
       f"contrastive embedding {pipe.graph.emb.shape[1]}-D")
-print(f"diffusion: windows of {cfg.window} frames ({cfg.window / FPS:.0f} s), {cfg.sample_steps} DDIM steps, "
+print(f"diffusion: windows of {cfg.window} frames ({cfg.window / FPS:.0f} s), "
+      f"{cfg.sample_steps} DDIM steps, "
       f"guidance {cfg.guidance}, top-{cfg.fusion.n_candidates} candidates as a condition")
 
 # %% [markdown]
@@ -88,7 +90,8 @@ with tempfile.TemporaryDirectory() as tmp:
     print("profile:", manifest["profile"], "| files:", ", ".join(sorted(manifest["files"])))
     reloaded = MotionRAGDiff.load(folder)
     clip10 = synth.make_song("LO", 10.0, seed=9100)
-    same = [p.generate(clip10.audio, clip10.sr, seed=0).motion.to_vector() for p in (pipe, reloaded)]
+    same = [p.generate(clip10.audio, clip10.sr, seed=0).motion.to_vector()
+            for p in (pipe, reloaded)]
     print("reloaded system, same dance:", bool(np.allclose(same[0], same[1], atol=1e-5)))
     victim = sorted(manifest["files"])[-1]
     with open(os.path.join(folder, victim), "ab") as fh:
@@ -161,7 +164,8 @@ print(f"{gen.duration:.1f} s of music -> {len(gen.motion)} frames at {gen.motion
       f"(motion_mg: {len(gen.motion_mg)} frames)")
 print(f"stage 1: {len(res.path)} windows on the graph, {len(np.unique(res.path))} distinct clips, "
       f"candidates {res.candidates.shape}")
-print(f"stage 2: {len(starts_covering(len(gen.motion), cfg.window, cfg.window // 2))} diffusion windows "
+print(f"stage 2: {len(starts_covering(len(gen.motion), cfg.window, cfg.window // 2))} "
+      "diffusion windows "
       f"of {cfg.window} frames")
 runs = [pipe.generate(song[: 20 * SR], SR, stage=2, seed=s).motion.to_vector() for s in (0, 0, 1)]
 print("20 s twice with seed 0, same dance:", bool(np.array_equal(runs[0], runs[1])),
@@ -180,8 +184,8 @@ for label, m in (("stage 1 (motion_mg)", gen.motion_mg), ("stage 2 (refined)", g
 for x in score_beats[(score_beats >= t[0]) & (score_beats <= t[-1])]:
     ax.axvline(x, color="gray", lw=0.6, alpha=0.6)
 ax.axvline(CHANGE_S, color="k", ls="--", lw=1)
-ax.set(title="mean joint speed around the tempo change (grey: the score's beats)", xlabel="time (s)",
-       ylabel="speed (m/s)")
+ax.set(title="mean joint speed around the tempo change (grey: the score's beats)",
+       xlabel="time (s)", ylabel="speed (m/s)")
 ax.legend(loc="upper right", fontsize=8)
 plt.show()
 
@@ -215,7 +219,8 @@ with tempfile.TemporaryDirectory() as tmp:
                              audio=song[int(clip[0] / FPS * SR):], sr=SR)
     data = open(mp4, "rb").read()
 print(f"video: {len(data) / 1000:.0f} kB")
-display(HTML(f'<video controls width="576" src="data:video/mp4;base64,{base64.b64encode(data).decode()}">'
+display(HTML('<video controls width="576" '
+             f'src="data:video/mp4;base64,{base64.b64encode(data).decode()}">'
              "</video>"))
 
 # %% [markdown]
