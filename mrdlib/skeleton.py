@@ -1,6 +1,6 @@
 """The SMPL 24-joint skeleton and forward kinematics (FK).
 
-Numbers from ``shared/reference/smpl24_skeleton.json`` (the template skeleton EDGE and LODGE use
+Numbers from the reference SMPL 24-joint template (the template skeleton EDGE and LODGE use
 for FK without the SMPL body model). y-up, metres; in the rest frame +x is the body's left,
 +z its front.
 

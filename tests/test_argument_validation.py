@@ -467,3 +467,13 @@ def test_two_frames_are_enough_for_features():
     k = metrics.kinetic_features(walk(2)).reshape(24, 3)
     assert np.all(k[:, 2] == 0) and np.isfinite(k).all()       # no acceleration: EE is 0
     assert metrics.geometric_features(walk(2)).shape == (32,)
+
+
+def test_quality_metrics_and_feature_inputs_name_what_was_found():
+    from mrdlib import metrics
+    from mrdlib.errors import DataError
+    joints = [np.zeros((40, 24, 3)) + np.arange(40)[:, None, None] * 0.01 for _ in range(3)]
+    with pytest.raises(DataError, match="fps"):
+        metrics.quality_metrics(joints, joints, fps=0)
+    with pytest.raises(DataError, match="expected joint positions .* found"):
+        metrics.kinetic_features("joints")

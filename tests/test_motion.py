@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from mrdlib.data import aistpp
@@ -104,6 +105,7 @@ def test_normalizer_round_trip_and_range(tmp_path):
 
 def test_atomic_writes_leave_normal_permissions_and_nothing_on_failure(tmp_path):
     import os
+
     from mrdlib.io_utils import atomic_path, atomic_write_text
     old = os.umask(0o022)
     try:

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
@@ -24,7 +25,8 @@ def test_round_trips(aa):
     np.testing.assert_allclose(rot.quaternion_to_matrix(rot.matrix_to_quaternion(R)), R, atol=1e-9)
     np.testing.assert_allclose(rot.axis_angle_to_matrix(rot.matrix_to_axis_angle(R)), R, atol=1e-9)
     np.testing.assert_allclose(rot.rotation_6d_to_matrix(rot.matrix_to_6d(R)), R, atol=1e-7)
-    np.testing.assert_allclose(rot.quaternion_to_matrix(rot.axis_angle_to_quaternion(aa)), R, atol=1e-9)
+    np.testing.assert_allclose(rot.quaternion_to_matrix(rot.axis_angle_to_quaternion(aa)), R,
+                               atol=1e-9)
 
 
 @settings(max_examples=40, deadline=None)

@@ -4,7 +4,8 @@ import os
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
@@ -12,7 +13,8 @@ from mrdlib.data import aistpp
 from mrdlib.errors import DataError
 from mrdlib.skeleton import SMPL24, forward_kinematics
 
-REF = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference", "smpl24_skeleton.json")
+REF = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference",
+                   "smpl24_skeleton.json")
 
 poses = arrays(np.float64, (3, 24, 3), elements=st.floats(-2.5, 2.5, allow_nan=False))
 

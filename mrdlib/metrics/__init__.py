@@ -1,5 +1,5 @@
 """Evaluation metrics of music-to-dance generation, exactly as the published tables compute them
-(MotionRAG-Diff Sec. 4; specification in shared/PROTOCOL.md).
+(MotionRAG-Diff Sec. 4; each submodule's docstring states its part of the evaluation protocol).
 
 - ``kinetic_features`` / ``geometric_features``: per-sequence feature vectors (72-D / 32-D).
 - ``quality_metrics``: FID_k, FID_g, Div_k, Div_g of a generated set against a ground-truth pool.
@@ -12,11 +12,16 @@
 the literature; ``protocol="corrected"`` fixes them and is labelled as not comparable.
 Shapes: ``T`` frames, ``J`` joints (24 SMPL or 22 FineDance), metres, y-up; float64 throughout.
 """
-from .beats import (BAS_VARIANTS, beat_align_score, joint_speed, mean_beat_align_score,
-                    motion_beats, music_beats)
+from .beats import (
+    BAS_VARIANTS,
+    beat_align_score,
+    joint_speed,
+    mean_beat_align_score,
+    motion_beats,
+    music_beats,
+)
 from .cache import DEFAULT_CACHE, FeatureCache
-from .evaluate import (COLUMNS, PUBLISHED_AISTPP, PUBLISHED_FINEDANCE, EvaluationTable,
-                       evaluate)
+from .evaluate import COLUMNS, PUBLISHED_AISTPP, PUBLISHED_FINEDANCE, EvaluationTable, evaluate
 from .fid import diversity, feature_matrix, fid, normalise, quality_metrics
 from .geometric import FEATURES as GEOMETRIC_FEATURES
 from .geometric import geometric_features, geometric_tests

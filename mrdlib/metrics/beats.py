@@ -1,7 +1,7 @@
 """Beat Align Score (BAS): how well kinematic beats (local minima of joint speed) meet music beats.
 
-Bailando's direction (PROTOCOL.md, "Beat Align Score"), in seconds so it is frame-rate independent
-(at 60 fps it equals the published frame-based formula)::
+Bailando's direction (the evaluation protocol's Beat Align Score), in seconds so it is frame-rate
+independent (at 60 fps it equals the published frame-based formula)::
 
     speed[t]  = mean_j ||P[t+1, j] - P[t, j]||,  t = 0 .. T-2, Gaussian-smoothed (sigma 1/12 s)
     B_d       = strict local minima of the smoothed speed (motion beats), seconds
@@ -107,18 +107,11 @@ def motion_beats(joints, fps: float, variant: str = "bailando") -> np.ndarray:
 def music_beats(audio, sr: int) -> np.ndarray:
     """Music beat times in seconds from librosa's beat tracker on the onset envelope.
 
-    Uses ``mrdlib.audio.beat_track`` when that module exists, else librosa directly (hop 512).
+    Calls ``mrdlib.audio.beat_track`` (the same tracker as the ``beats`` music feature).
     """
-    try:
-        from .. import audio as mrd_audio
-        times, _tempo = mrd_audio.beat_track(audio, sr)
-        return np.asarray(times, dtype=np.float64)
-    except (ImportError, AttributeError):
-        import librosa
-        y = np.asarray(audio, dtype=np.float32)
-        envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=512)
-        _tempo, frames = librosa.beat.beat_track(onset_envelope=envelope, sr=sr, hop_length=512)
-        return librosa.frames_to_time(frames, sr=sr, hop_length=512).astype(np.float64)
+    from .. import audio as mrd_audio
+    times, _tempo = mrd_audio.beat_track(audio, sr)
+    return np.asarray(times, dtype=np.float64)
 
 
 def alignment(from_beats: np.ndarray, to_beats: np.ndarray, sigma_s: float) -> float:

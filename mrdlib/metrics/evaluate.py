@@ -99,7 +99,8 @@ def evaluate(rows: dict, ground_truth, *, music_beats=None, fps: float = 60,
 
     rows: {name: list of (T_i, J, 3) joint arrays at ``fps``}, in table order (e.g. "Ground Truth",
         baselines, "Stage 1", "Stage 2"); each row needs at least two sequences.
-    ground_truth: the pool, a list of (T_i, J, 3) arrays at ``fps`` (normalisation and FID reference).
+    ground_truth: the pool, a list of (T_i, J, 3) arrays at ``fps`` (normalisation and FID
+        reference).
     music_beats: None (no BAS column), one list of beat-time arrays (seconds) shared by all rows
         (sequence i of every row danced to music i), or {name: list} per row.
     max_frames: crop generated sequences for FID/Div (Bailando: 1200 frames at 60 fps).

@@ -1,5 +1,6 @@
 """Fréchet distance and diversity of feature sets, normalised by the ground-truth pool
-(PROTOCOL.md, "Normalisation, FID, diversity"); ``quality_metrics`` gives FID_k, FID_g, Div_k, Div_g.
+(the evaluation protocol: normalisation, FID, diversity); ``quality_metrics`` gives FID_k, FID_g,
+Div_k, Div_g.
 
     normalise:  F' = (F - mu_gt) / (sigma_gt + 1e-10)       population std (ddof 0) of the GT pool
     FID       = |mu_1 - mu_2|^2 + tr S_1 + tr S_2 - 2 tr sqrtm(S_1 S_2)     (no clamp at 0)
@@ -37,8 +38,8 @@ def normalise(features, ground_truth_features) -> np.ndarray:
 def _as_set(name: str, features) -> np.ndarray:
     f = np.asarray(features, dtype=np.float64)
     if f.ndim != 2 or len(f) < 2:
-        raise DataError(f"{name}: expected a (N, D) feature set with N >= 2 (a covariance needs two "
-                        f"samples), found shape {f.shape}")
+        raise DataError(f"{name}: expected a (N, D) feature set with N >= 2 (a covariance needs "
+                        f"two samples), found shape {f.shape}")
     if not np.isfinite(f).all():
         raise DataError(f"{name}: expected finite features, found NaN/inf")
     return f

@@ -1,7 +1,8 @@
 """Geometric features (FID_g, Div_g): 32 boolean pose/motion tests averaged over frames -> (32,).
 
 The "manual" features of Müller et al.'s relational motion features as used by aistplusplus_api and
-Bailando (PROTOCOL.md, "Geometric features"), vectorised over frames 1 .. T-1. Each test is one of
+Bailando (the evaluation protocol's geometric features), vectorised over frames 1 .. T-1. Each
+test is one of
 
     plane(a, b, c, p, th):   n = (c - a) x (b - a);   n.(p - a) / |n| > th
     nplane(n1, n2, a, p, th): n = n2 - n1;            n.(p - a) / |n| > th

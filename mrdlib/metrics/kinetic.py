@@ -2,7 +2,7 @@
 (66 for 22 joints).
 
 The extractor of fairmotion / aistplusplus_api / Bailando, vectorised over frames and joints
-(PROTOCOL.md, "Kinetic features"). Symbols, per joint, frames i = 1 .. T-1:
+(the evaluation protocol's kinetic features). Symbols, per joint, frames i = 1 .. T-1:
 
     W_i   = {k = i+m : m in [-2, 2], 1 <= k <= T-1}                  velocity window
     v_i   = sum_{k in W_i} (P[k] - P[k-1]) / (|W_i| dt)                windowed velocity
@@ -34,7 +34,7 @@ WINDOW_HALF_WIDTH = 2
 N_PER_JOINT = 3
 
 
-def window_bounds(first: int, last: int, T: int) -> tuple[np.ndarray, np.ndarray]:
+def velocity_window_bounds(first: int, last: int, T: int) -> tuple[np.ndarray, np.ndarray]:
     """First and last k of the window ``[i-2, i+2] ∩ [first, last]`` for every i = 1 .. T-1."""
     i = np.arange(1, T)
     h = WINDOW_HALF_WIDTH
@@ -53,7 +53,7 @@ def kinetic_energy(P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """
     Q = _component_first(P)
     T = Q.shape[1]
-    lo, hi = window_bounds(1, T - 1, T)
+    lo, hi = velocity_window_bounds(1, T - 1, T)
     v = Q[:, hi] - Q[:, lo - 1]
     v /= ((hi - lo + 1) * dt)[None, :, None]                       # v_i, (3, T-1, J)
     v *= v
@@ -81,7 +81,7 @@ def energy_expenditure(P: np.ndarray, dt: float, bug: bool = True) -> np.ndarray
     sums = padded[:, 1:T] + padded[:, 2:T + 1]
     for m in range(3, 2 * h + 2):
         sums += padded[:, m:T - 1 + m]
-    lo, hi = window_bounds(1, T - 2, T)                            # T >= 3: no W' is empty
+    lo, hi = velocity_window_bounds(1, T - 2, T)                   # T >= 3: no W' is empty
     sums /= (hi - lo + 1)[None, :, None]                           # mean over W'_i
     return np.sqrt(sums[0] ** 2 + sums[1] ** 2 + sums[2] ** 2).sum(0) / (T - 1.0)
 

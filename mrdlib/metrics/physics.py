@@ -1,6 +1,7 @@
 """Physical plausibility: EDGE's Physical Foot Contact score (PFC) and LODGE's foot skating ratio.
 
-PFC (EDGE, Tseng et al. 2023; PROTOCOL.md "PFC"), on joints at 30 fps, DT = 1/30 s, y-up::
+PFC (EDGE, Tseng et al. 2023; the evaluation protocol's PFC), on joints at 30 fps, DT = 1/30 s,
+y-up::
 
     a_t   = ||root acceleration_t|| with its upward component clamped at >= 0, / max_t a_t
     v^f_t = horizontal displacement of foot joint f between frames t and t+1 (m per frame)

@@ -6,7 +6,7 @@ The published numbers (Bailando, Lodge, MotionRAG-Diff) come from one feature-ex
 bug in the "energy expenditure" feature. ``bailando`` reproduces them (comparable with the tables);
 ``lodge`` adds LODGE's FineDance step (joints made root-relative per frame); ``corrected`` uses the
 data's real frame time and the fixed formula, and is **not comparable** with any published number.
-See ``shared/PROTOCOL.md`` for the specification.
+The module docstrings of ``mrdlib.metrics`` spell out each metric's formula.
 
 Shapes: ``T`` frames, ``J`` joints (24 SMPL or 22 FineDance body), ``3`` = (x, y, z) metres, y-up.
 """
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import DataError, check_positive, describe
 
 #: Joint counts the protocol knows: SMPL (AIST++) and FineDance's 22-joint body.
 SUPPORTED_JOINTS = (22, 24)
@@ -83,7 +83,8 @@ def get_protocol(protocol) -> FeatureProtocol:
     try:
         return PROTOCOLS[protocol]
     except (KeyError, TypeError):
-        raise DataError(f"protocol: expected one of {tuple(PROTOCOLS)}, found {protocol!r}") from None
+        raise DataError(f"protocol: expected one of {tuple(PROTOCOLS)}, "
+                        f"found {protocol!r}") from None
 
 
 def as_joints(joints, name: str = "joints", min_frames: int = 1) -> np.ndarray:
@@ -96,12 +97,17 @@ def as_joints(joints, name: str = "joints", min_frames: int = 1) -> np.ndarray:
         joints = joints.joints()
     if hasattr(joints, "detach"):
         joints = joints.detach().cpu().numpy()
-    a = np.asarray(joints, dtype=np.float64)
+    try:
+        a = np.asarray(joints, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DataError(f"{name}: expected joint positions of shape (T, J, 3) in metres, found "
+                        f"{describe(joints)}") from None
     if a.ndim != 3 or a.shape[2] != 3 or a.shape[1] not in SUPPORTED_JOINTS:
         raise DataError(f"{name}: expected joint positions of shape (T, J, 3) with J in "
                         f"{SUPPORTED_JOINTS}, found shape {a.shape}")
     if a.shape[0] < min_frames:
-        raise DataError(f"{name}: expected at least {min_frames} frames, found {a.shape[0]}")
+        raise DataError(f"{name}: expected at least {min_frames} "
+                        f"{'frame' if min_frames == 1 else 'frames'}, found {a.shape[0]}")
     if not np.isfinite(a).all():
         bad = int((~np.isfinite(a)).sum())
         raise DataError(f"{name}: expected finite joint positions, found {bad} NaN/inf values "
@@ -124,8 +130,8 @@ def as_joint_list(sequences, name: str, min_frames: int = 1) -> list[np.ndarray]
 
 
 def zero_start(joints: np.ndarray, protocol: FeatureProtocol) -> np.ndarray:
-    """Zero start (PROTOCOL.md): ``P - P[0, root]`` on all axes; for ``lodge`` then joints 1..
-    relative to the root of their own frame. Returns a new (T, J, 3) array."""
+    """Zero start (the evaluation protocol): ``P - P[0, root]`` on all axes; for ``lodge`` then
+    joints 1.. relative to the root of their own frame. Returns a new (T, J, 3) array."""
     T, J, _ = joints.shape
     # the same as joints - joints[0:1, 0:1, :], flattened so numpy's inner loop is long
     p = (joints.reshape(T, J * 3) - np.tile(joints[0, 0], J)).reshape(T, J, 3)
@@ -137,6 +143,8 @@ def zero_start(joints: np.ndarray, protocol: FeatureProtocol) -> np.ndarray:
 def resample_joints(joints: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
     """Linear resampling of joint positions in time, keeping the duration: output frame k sits at
     time k / target_fps for k < round(T * target_fps / fps). (T, J, 3) -> (T', J, 3)."""
+    check_positive("fps", fps)
+    check_positive("target_fps", target_fps)
     if fps == target_fps:
         return joints
     T = len(joints)
