@@ -1,11 +1,11 @@
 """``mrd demo`` and ``mrd generate`` (wired into ``mrdlib.cli``).
 
-Both write their output set as a unit (``mrdlib.course.demo.output_set``) and treat SIGTERM like
-Ctrl-C (KeyboardInterrupt: the temporary folder is removed, ``--out`` is left as it was)."""
+Both write their output set as a unit (``mrdlib.course.demo.output_set``): Ctrl-C, and SIGTERM
+(which ``mrdlib.cli.main`` turns into KeyboardInterrupt), remove the temporary folder and leave
+``--out`` as it was."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import time
 
@@ -76,25 +76,6 @@ def _check_out(folder: str, command: str) -> str:
     return folder
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """Inside, SIGTERM raises KeyboardInterrupt (as Ctrl-C does), so clean-up code runs."""
-    import signal
-    import threading
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _load_music(path: str):
     """The decoded ``Music`` (missing/empty/corrupt/silent/too short -> a one-line error)."""
     from ..music import Music
@@ -111,11 +92,6 @@ def _pipeline(model: str | None, profile: str | None, log):
 
 
 def cmd_generate(args) -> int:
-    with _sigterm_as_interrupt():
-        return _generate(args)
-
-
-def _generate(args) -> int:
     from ..course.demo import output_set, public_path, write_dance
     log = print
     out = _check_out(args.out, "generate")
@@ -134,10 +110,9 @@ def _generate(args) -> int:
 
 def cmd_demo(args) -> int:
     from ..course.demo import demo
-    with _sigterm_as_interrupt():
-        out = _check_out(args.out, "demo")
-        result = demo(out, music=args.music, profile=args.profile, seed=args.seed,
-                      eval_songs=args.eval_songs, video=not args.no_video)
+    out = _check_out(args.out, "demo")
+    result = demo(out, music=args.music, profile=args.profile, seed=args.seed,
+                  eval_songs=args.eval_songs, video=not args.no_video)
     print("\n" + result.table.to_markdown() + "\n")
     print(f"done in {result.seconds:.0f} s; wrote:")
     for k, v in result.files.items():

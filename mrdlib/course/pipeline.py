@@ -81,8 +81,8 @@ class MotionRAGDiff:
         (a name or a ``Profile``, resolved here once) and build + prune the motion graph
         (``profile.graph``, or ``graph_config``) from ``dataset`` (a SynthDataset, a list of
         Motion or of items with ``.motion``; default: the training split of the course world)."""
-        from . import zoo
         from ..graph.stage1 import Embedder, _motions_of, build_graph
+        from . import zoo
         prof = profiles.resolve(profile)
         if dataset is None:
             dataset = course_world(prof).split("train")
