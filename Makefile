@@ -16,6 +16,7 @@ test: $(STAMP)
 	$(BIN)/ruff check --no-cache .
 	$(BIN)/python tools/warmup_librosa.py
 	$(BIN)/python -m pytest -q tests
+	$(BIN)/python tools/warm_cache.py
 	$(BIN)/python -m pytest -q --nbval notebooks --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
 
 lint: $(STAMP)
@@ -50,6 +51,7 @@ system-deps:
 	fi
 
 notebooks: $(STAMP)
+	$(BIN)/python tools/warm_cache.py
 	$(BIN)/python tools/nbtool.py build
 
 nbcheck: $(STAMP)

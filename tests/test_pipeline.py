@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from mrdlib.course.pipeline import MotionRAGDiff, course_world
 from mrdlib.data.synth import make_song, write_wav
 from mrdlib.errors import AudioError, DataError, ModelError
-from mrdlib.course.pipeline import MotionRAGDiff, course_world
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -134,7 +134,8 @@ def test_cli_unwritable_output_and_missing_model(tmp_path):
     blocker.write_text("x")
     r = _mrd("generate", str(song), "--out", str(blocker / "sub"))
     assert r.returncode == 2 and "--out" in r.stderr
-    r = _mrd("generate", str(song), "--out", str(tmp_path / "o"), "--model", str(tmp_path / "nomodel"))
+    r = _mrd("generate", str(song), "--out", str(tmp_path / "o"),
+             "--model", str(tmp_path / "nomodel"))
     assert r.returncode == 2 and "manifest.json" in r.stderr
 
 

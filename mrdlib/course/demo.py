@@ -59,11 +59,13 @@ def write_dance(folder: str, gen, *, video: bool = True, log=print) -> dict:
     out["contact_sheet"] = path["contact_sheet"]
     if video:
         log(f"rendering {len(gen.motion)} frames ({render.backend()}) and encoding the video")
+        # streamed: frames go to the encoder as they are drawn (memory does not grow with the
+        # song), both panels of a frame in one pass
         if gen.stage == 2:
-            frames = render.render_panels([gen.motion_mg, gen.motion],
-                                          titles=["stage 1", "stage 2"])
+            frames = render.iter_panels([gen.motion_mg, gen.motion],
+                                        titles=["stage 1", "stage 2"])
         else:
-            frames = render.render_frames(gen.motion)
+            frames = render.iter_frames(gen.motion)
         music = gen.music
         has_audio = music is not None and music.has_audio
         out["video"] = render.write_video(frames, path["video"], 30,

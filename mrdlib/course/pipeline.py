@@ -90,8 +90,8 @@ class MotionRAGDiff:
         if not motions:
             raise DataError("fit: expected a database with at least one motion, found none")
         # the graph keeps take names (no edges into overlapping windows of the same take)
-        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS)).copy(meta={**m.meta, "name": n})
-                     for m, n in zip(motions, names)]
+        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
+                     .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
         cm = zoo.contrastive(prof, progress=progress)
         graph = build_graph(motions30, Embedder.from_contrastive(cm),
                             config=graph_config or prof.graph)
