@@ -72,7 +72,7 @@ FPS = 30
 # %%
 pipe = MotionRAGDiff.fit()
 cfg = pipe.diffusion.cfg
-print(f"profile {pipe.profile}: graph of {len(pipe.graph)} clips of "
+print(f"profile {pipe.profile.name}: graph of {len(pipe.graph)} clips of "
       f"{pipe.graph.bank.clip_len} frames; "
       f"contrastive embedding {pipe.graph.emb.shape[1]}-D")
 print(f"diffusion: windows of {cfg.window} frames ({cfg.window / FPS:.0f} s), "
