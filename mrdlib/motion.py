@@ -31,6 +31,13 @@ CONTACT_SPEED = 0.3  # m/s; EDGE's 0.01 m per 30 fps frame
 MODEL_FPS = 30
 
 
+
+def joints_from_vector(vectors):
+    """(..., T, 151) motion vectors, numpy or torch (unnormalised) -> (..., T, 24, 3) joint
+    positions by FK, metres: the one place the vector layout meets the skeleton."""
+    six = vectors[..., ROT_SLICE].reshape(*vectors.shape[:-1], N_JOINTS, 6)
+    return forward_kinematics(rot.rotation_6d_to_matrix(six), vectors[..., ROOT_SLICE])
+
 @dataclass
 class Motion:
     """A dance: local joint rotations (T, 24, 3) axis-angle radians, root (T, 3) metres y-up, fps.

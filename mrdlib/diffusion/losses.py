@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import torch
 
-from .. import rotations as rot
-from ..motion import CONTACT_SLICE, N_JOINTS, ROOT_SLICE, ROT_SLICE
-from ..skeleton import FOOT_JOINTS, forward_kinematics
+from ..motion import CONTACT_SLICE, ROOT_SLICE, joints_from_vector
+from ..skeleton import FOOT_JOINTS
 
 #: Threshold on the predicted (unnormalised, 0..1) contact above which a foot must not slide (EDGE).
 CONTACT_THRESHOLD = 0.95
@@ -33,12 +32,6 @@ class LossWeights:
     vel: float = 2.964
     pos: float = 0.646
     contact: float = 10.942
-
-
-def joints_from_vector(x: torch.Tensor) -> torch.Tensor:
-    """(B, T, 151) unnormalised motion vectors -> (B, T, 24, 3) joints by FK, metres."""
-    mats = rot.rotation_6d_to_matrix(x[..., ROT_SLICE].reshape(*x.shape[:-1], N_JOINTS, 6))
-    return forward_kinematics(mats, x[..., ROOT_SLICE])
 
 
 def loss_simple(x0_hat, x0):

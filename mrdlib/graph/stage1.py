@@ -32,7 +32,7 @@ from .. import rotations as rot
 from ..audio import BEAT_COLUMN  # noqa: F401 (re-exported)
 from ..audio import SPECTROGRAM_SR as AUDIO_SR_MODEL
 from ..errors import MrdError
-from ..motion import MODEL_FPS, MOTION_DIM, Motion
+from ..motion import MODEL_FPS, MOTION_DIM, Motion, joints_from_vector
 from ..windows import tiling_bounds
 from .bank import ClipBank, l2_normalise, resample_frames
 from .edges import GraphConfig
@@ -134,11 +134,7 @@ def _centred_unit(x: np.ndarray) -> np.ndarray:
 
 def motion_speed(vectors: np.ndarray) -> np.ndarray:
     """(n, L, 151) motion vectors -> (n, L) mean joint speed (m/frame) by FK."""
-    v = np.asarray(vectors, np.float64)
-    n, L, _ = v.shape
-    mats = rot.rotation_6d_to_matrix(v[..., 7:].reshape(n, L, 24, 6))
-    from ..skeleton import forward_kinematics
-    joints = forward_kinematics(mats, v[..., 4:7])                     # (n, L, J, 3)
+    joints = joints_from_vector(np.asarray(vectors, np.float64))      # (n, L, J, 3)
     sp = np.linalg.norm(np.diff(joints, axis=1), axis=-1).mean(-1)     # (n, L-1)
     return np.concatenate([sp, sp[:, -1:]], axis=1)
 
