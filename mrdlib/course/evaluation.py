@@ -2,9 +2,10 @@
 table format: Ground Truth, a random graph walk, stage 1, stage 2 (and the diffusion-only baseline
 when a model for it is given).
 
-Sets (PROTOCOL.md, scaled to the synthetic world): the ground-truth pool is every dance of the
-world (train, val and test); the evaluation set is the test songs; each method dances every test
-song once. BAS uses librosa beats of each song (Bailando's direction).
+Sets (the evaluation protocol scaled to the synthetic world, see docs/EVALUATION.md): the
+ground-truth pool is every dance of the world (train, val and test); the evaluation set is the
+test songs; each method dances every test song once. BAS uses librosa beats of each song
+(Bailando's direction).
 """
 from __future__ import annotations
 
