@@ -213,14 +213,19 @@ def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer,
 MODEL_FILE = WEIGHTS_FILE               # EMA weights (what sampling uses)
 
 
+def _config_dict(model: DiffusionModel, extra: dict | None = None) -> dict:
+    """What ``config.json`` holds: the DiffusionConfig, the normaliser and ``extra``."""
+    return {"diffusion": model.cfg.to_dict(), "normalizer": model.normalizer.state_dict(),
+            **(extra or {})}
+
+
 def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
-    return json.dumps({"diffusion": model.cfg.to_dict(),
-                       "normalizer": model.normalizer.state_dict(), **(extra or {})}, indent=1)
+    return json.dumps(_config_dict(model, extra), indent=1)
 
 
 def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:
     """Weights (safetensors) + config JSON (the DiffusionConfig, the normaliser, ``extra``)."""
-    save_model_folder(out_dir, model.state_dict(), json.loads(_config_json(model, extra)))
+    save_model_folder(out_dir, model.state_dict(), _config_dict(model, extra))
 
 
 def load_model(out_dir, *, candidate_encoder=None, music_embedder=None) -> DiffusionModel:

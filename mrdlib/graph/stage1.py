@@ -330,7 +330,7 @@ def stage1(music, graph, model_or_embedder, *, sr: int | None = None,
     emb = as_embedder(model_or_embedder)
     if not isinstance(graph, MotionGraph):
         graph = build_graph(graph, emb)
-    if isinstance(music, Music) or isinstance(music, (str, os.PathLike)) or sr is not None:
+    if isinstance(music, (Music, str, os.PathLike)) or sr is not None:
         music = Music.load(music, sr)
     else:
         feats = np.asarray(music, np.float32)
