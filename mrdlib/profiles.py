@@ -47,18 +47,29 @@ class RefineConfig:
     strength: 1 = from pure noise (the paper: the retrieved motion enters only as a condition);
     s < 1 = SDEdit from ``q_sample(motion_mg, t_s)``. steps / guidance: DDIM steps and the
     classifier-free guidance weight w, None = the diffusion model's own ``sample_steps`` /
-    ``guidance``; guidance_start: w at the first step (ramping to ``guidance``).
+    ``guidance``; guidance_start: w at the first step (ramping to ``guidance``); eta: DDIM's eta
+    (0 = deterministic steps; None = the model's own).
     smooth_frames: Gaussian low-pass of the result (sigma in frames; 0 = none)."""
 
     strength: float = 1.0
     steps: int | None = None
     guidance: float | None = None
     guidance_start: float = 0.0
+    eta: float | None = None
     smooth_frames: float = 0.0
 
     def options(self) -> dict:
         """Keyword arguments for ``refine`` (None = the model's default, left out)."""
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+
+#: The course's stage 2 (the tiny profile): SDEdit from motion_mg at t_s = round(0.008 (T - 1))
+#: = 8, three deterministic DDIM steps (8, 4, 0), guidance w = 3 at every step. Measured on 32
+#: held-out synthetic songs (benchmarks/diffusion.py): the setting of those tried with the lowest
+#: FID_k whose BAS stays within 5% of stage 1's.
+COURSE_REFINE = RefineConfig(strength=0.008, steps=3, guidance=3.0, guidance_start=3.0, eta=0.0)
+#: Training steps of the course diffusion model (benchmarks/stage2_training.py: the curve).
+COURSE_TRAIN_STEPS = 400
 
 
 @dataclass(frozen=True)
@@ -81,16 +92,18 @@ class Profile:
     def tiny(cls) -> "Profile":
         """Seconds on 2 CPU cores. The world is many short songs (48 x 10 s): song variety is
         what held-out retrieval needs (measured: recall@1 0.31 with 16 training songs, 0.55-0.71
-        with 32). Stage 2 runs as a light SDEdit refinement of motion_mg (strength 0.08, w 1,
-        a 2-frame low-pass): the minutes-trained tiny model is far worse than stage 1 when it
-        generates from noise (benchmarks/diffusion.py)."""
+        with 32). Stage 2 refines motion_mg by SDEdit: noised to t_s = 8 of T = 1000, then 3
+        deterministic DDIM steps (t = 8, 4, 0) with guidance w = 3 at every step, all four
+        conditions fused (chosen by measurement in benchmarks/diffusion.py; from pure noise the
+        minutes-trained tiny model is far worse than stage 1)."""
         c = _configs()
         return cls("tiny", "seconds on 2 CPU cores; CI and the stored notebook outputs",
                    world=WorldConfig(48, 10.0),
                    contrastive=c.ContrastiveConfig.tiny(), graph=c.GraphConfig.tiny(),
                    stage1=c.Stage1Config.tiny(), diffusion=c.DiffusionConfig.tiny(),
-                   diffusion_train=c.DiffusionTrainConfig.tiny(steps=200, batch_size=16, lr=2e-3),
-                   refine=RefineConfig(strength=0.08, guidance=1.0, smooth_frames=2.0)).check()
+                   diffusion_train=c.DiffusionTrainConfig.tiny(steps=COURSE_TRAIN_STEPS,
+                                                               batch_size=16, lr=2e-3),
+                   refine=COURSE_REFINE).check()
 
     @classmethod
     def paper(cls) -> "Profile":

@@ -1,6 +1,7 @@
 """Schedule, forward process and samplers (mrdlib.diffusion.schedule / sample)."""
 import math
 
+import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -78,10 +79,16 @@ def test_ddpm_with_oracle_ends_at_x0():
 
 
 def test_ddim_timesteps_strength():
-    full = ddim_timesteps(100, 10)
-    assert full[0] == 99 and full[-1] == 0 and full == sorted(full, reverse=True)
-    part = ddim_timesteps(100, 10, strength=0.5)
-    assert max(part) < 50 and len(part) < len(full)
+    """Strength 1 spans [0, T-1]; strength s < 1 keeps the number of steps and spans
+    [0, round(s (T-1))] (SDEdit starts part-way but still takes every step it was given)."""
+    assert ddim_timesteps(100, 10) == [99, 88, 77, 66, 55, 44, 33, 22, 11, 0]
+    assert ddim_timesteps(100, 10, strength=0.5) == [50, 44, 39, 33, 28, 22, 17, 11, 6, 0]
+    assert ddim_timesteps(50, 4, strength=0.3) == [15, 10, 5, 0]
+    assert ddim_timesteps(50, 1, strength=0.3) == [15]      # one step: from t_s straight to x0
+    # fewer distinct integers than steps: each timestep once, still descending
+    assert ddim_timesteps(50, 10, strength=0.04) == [2, 1, 0]
+    with pytest.raises(ValueError, match="strength"):
+        ddim_timesteps(50, 4, strength=0.0)
 
 
 def test_guidance_batches_both_passes_in_one_call():

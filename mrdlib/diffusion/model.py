@@ -31,7 +31,8 @@ class DiffusionConfig:
     """Sizes and sampling settings of stage 2 (EDGE's values in ``paper()``)."""
 
     window: int = 60                 # frames per training/long-form window (EDGE: 150 = 5 s)
-    n_train_steps: int = 50          # diffusion steps T (EDGE: 1000; 50 reported comparable)
+    n_train_steps: int = 1000        # diffusion steps T (EDGE: 1000): the course refinement
+                                     # starts at t_s ~ 8, a noise level T = 50 cannot express
     sample_steps: int = 10           # DDIM steps at inference (EDGE: 50)
     eta: float = 1.0                 # DDIM eta (EDGE: 1); tests use 0 for determinism
     guidance: float = 2.0            # classifier-free guidance weight w (EDGE: 2)
@@ -97,9 +98,9 @@ class DiffusionModel(nn.Module):
         self.register_buffer("music_std",
                              torch.as_tensor(np.ones(nm) if music_std is None else music_std,
                                              dtype=torch.float32))
-        # per-dimension mean / variance of the normalised training motion (for the linear denoiser)
+        # mean pose and per-frequency power of the normalised training motion (linear denoiser)
         self.register_buffer("motion_mean", torch.zeros(cfg.denoiser.motion_dim))
-        self.register_buffer("motion_var", torch.ones(cfg.denoiser.motion_dim))
+        self.register_buffer("motion_psd", torch.ones(cfg.window + 1, cfg.denoiser.motion_dim))
         if cfg.precondition:        # start as the linear denoiser; the network learns the residual
             nn.init.zeros_(self.denoiser.output.weight)
             nn.init.zeros_(self.denoiser.output.bias)
@@ -108,26 +109,40 @@ class DiffusionModel(nn.Module):
     # ---- the linear denoiser (preconditioning) -----------------------------------------------
     @torch.no_grad()
     def fit_motion_stats(self, motion: torch.Tensor) -> "DiffusionModel":
-        """Per-dimension mean and variance of normalised training windows (N, W, 151)."""
-        flat = torch.as_tensor(motion, dtype=torch.float32).reshape(-1, motion.shape[-1])
-        self.motion_mean.copy_(flat.mean(0))
-        self.motion_var.copy_(flat.var(0, unbiased=False).clamp(min=1e-6))
+        """Mean pose (D,) and power spectrum (W + 1, D) of normalised training windows (N, W, D),
+        the statistics of ``linear_denoiser``. Each window is mirrored to 2W frames first (as the
+        denoiser does), so the spectrum has no edge jump."""
+        x = torch.as_tensor(motion, dtype=torch.float32)
+        if x.dim() != 3 or x.shape[1] != self.cfg.window:
+            raise ModelError(f"fit_motion_stats: expected (N, {self.cfg.window}, D) windows, "
+                             f"found {tuple(x.shape)}")
+        self.motion_mean.copy_(x.reshape(-1, x.shape[-1]).mean(0))
+        spec = torch.fft.rfft(_mirror(x - self.motion_mean), dim=1)       # (N, W + 1, D)
+        self.motion_psd.copy_((spec.abs() ** 2).mean(0).div(2 * x.shape[1]).clamp(min=1e-8))
         return self
 
     def linear_denoiser(self, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        """The best *linear* guess of x_0 from x_t, per dimension (a Wiener filter):
+        """The best *linear* guess of x_0 from x_t: a Wiener filter over time, per dimension and
+        frequency f of the (mirrored) window:
 
-            x0_lin = mu + k_t (x_t - sqrt(abar_t) mu),
-               k_t = sqrt(abar_t) s^2 / (abar_t s^2 + 1 - abar_t)
+            X0_lin(f) = sqrt(abar_t) S(f) / (abar_t S(f) + 1 - abar_t) * X_t(f)  (around the mean)
 
-        with mu, s^2 the training data's mean and variance. Near t = 0 it is the identity, at
-        t = T the mean pose. With ``cfg.precondition`` the network predicts only the residual
-        x0_hat - x0_lin (the idea of Karras et al. 2022's preconditioning): a small model trained
-        for minutes then never does worse than this filter, at any noise level."""
-        abar = self.schedule.abar(t, x_t).to(x_t.dtype)
-        mu, var = self.motion_mean, self.motion_var
-        k = abar.sqrt() * var / (abar * var + 1 - abar)
-        return mu + k * (x_t - abar.sqrt() * mu)
+        with S(f) the training data's power spectrum (``fit_motion_stats``) and white noise of
+        variance 1 - abar_t. Motion is smooth, so at small t the filter removes the noise above
+        the dance's own frequencies (the jitter a per-frame filter passes through); at t = 0 it is
+        the identity where S >> 1 - abar, at t = T the mean pose. With ``cfg.precondition`` the
+        network predicts only the residual x0_hat - x0_lin (the idea of Karras et al. 2022's
+        preconditioning), so a small model trained for minutes starts from this filter."""
+        abar = self.schedule.abar(t, x_t).to(x_t.dtype)                     # (B, 1, 1)
+        T = x_t.shape[1]
+        psd = self.motion_psd
+        if T != self.cfg.window:                   # another length: the same spectrum, resampled
+            f_have = torch.linspace(0, 1, psd.shape[0], device=psd.device)
+            f_want = torch.linspace(0, 1, T + 1, device=psd.device)
+            psd = torch.stack([_interp(f_want, f_have, psd[:, j]) for j in range(psd.shape[1])], 1)
+        gain = abar.sqrt() * psd / (abar * psd + (1 - abar))                  # (B, T + 1, D)
+        y = torch.fft.rfft(_mirror(x_t - abar.sqrt() * self.motion_mean), dim=1)
+        return self.motion_mean + torch.fft.irfft(gain * y, n=2 * T, dim=1)[:, :T]
 
     # ---- external frozen parts ---------------------------------------------------------------
     @property
@@ -198,6 +213,19 @@ class DiffusionModel(nn.Module):
             x0_hat = x0_hat + self.linear_denoiser(x_t, t)
         return x0_hat
 
+
+
+def _mirror(x: torch.Tensor) -> torch.Tensor:
+    """(B, T, D) -> (B, 2T, D): the window followed by itself reversed (an even extension, so a
+    Fourier filter sees no jump between the last frame and the first)."""
+    return torch.cat([x, x.flip(1)], dim=1)
+
+
+def _interp(x: torch.Tensor, xp: torch.Tensor, fp: torch.Tensor) -> torch.Tensor:
+    """Linear interpolation of fp(xp) at x (1-D, xp increasing), like ``numpy.interp``."""
+    i = torch.searchsorted(xp, x).clamp(1, len(xp) - 1)
+    w = (x - xp[i - 1]) / (xp[i] - xp[i - 1])
+    return fp[i - 1] + w * (fp[i] - fp[i - 1])
 
 
 def seeded_model(seed: int, cfg: DiffusionConfig, normalizer: MotionNormalizer,

@@ -50,14 +50,20 @@ def _root_centre(model) -> np.ndarray:
     return ((np.asarray(n.min_) + np.asarray(n.max_)) / 2)[_ROOT_XZ]
 
 
-def condition_pair(model, conds: dict) -> tuple[Conditioning, Conditioning]:
-    """(conditional, unconditional) Conditioning in ONE fusion call over a doubled batch."""
+def condition_pair(model, conds: dict, nulled: tuple = ()) -> tuple[Conditioning, Conditioning]:
+    """(conditional, unconditional) Conditioning in ONE fusion call over a doubled batch.
+    ``nulled``: conditions replaced by their learned null in the conditional branch too (the
+    condition ablation); the unconditional branch has every condition nulled."""
+    unknown = set(nulled) - set(CONDITIONS)
+    if unknown:
+        raise DataError(f"nulled: expected conditions among {CONDITIONS}, found {sorted(unknown)}")
     ref = next(v for v in conds.values() if v is not None)
     B = ref.shape[0]
     both = {k: None if v is None else torch.cat([v, v]) for k, v in conds.items()}
-    null = torch.cat([torch.zeros(B, dtype=torch.bool),
-                      torch.ones(B, dtype=torch.bool)]).to(ref.device)
-    c = model.condition(both, {name: null for name in CONDITIONS})
+    keep, null = torch.zeros(B, dtype=torch.bool), torch.ones(B, dtype=torch.bool)
+    drop = {name: torch.cat([null if name in nulled else keep, null]).to(ref.device)
+            for name in CONDITIONS}
+    c = model.condition(both, drop)
     return c.repeat_rows(torch.arange(B)), c.repeat_rows(torch.arange(B, 2 * B))
 
 
@@ -65,13 +71,14 @@ def condition_pair(model, conds: dict) -> tuple[Conditioning, Conditioning]:
 def generate(model, conds: dict, *, steps: int | None = None, eta: float | None = None,
              guidance: float | None = None, guidance_start: float | None = None, seed: int = 0,
              x_start: torch.Tensor | None = None, strength: float = 1.0, after_step=None,
-             method: str = "ddim", progress=None) -> torch.Tensor:
+             method: str = "ddim", nulled: tuple = (), progress=None) -> torch.Tensor:
     """Sample normalised motion windows (B, W, 151) for a batch of conditions.
 
     conds: music (B, W, 35), beats (B, W, 3), candidates (B, K, N, C) tokens, music_emb (B, E)
     (any may be None = dropped). x_start (B, W, 151) normalised: the SDEdit start for
     ``strength`` < 1. guidance_start: if given, the guidance ramps from it to ``guidance``.
-    ``after_step(x, i, t_next)`` may edit the sample after every step (long form).
+    ``after_step(x, i, t_next)`` may edit the sample after every step (long form). ``nulled``:
+    conditions replaced by their learned null (the condition ablation, see ``condition_pair``).
     """
     cfg = model.cfg
     steps = cfg.sample_steps if steps is None else steps
@@ -81,7 +88,7 @@ def generate(model, conds: dict, *, steps: int | None = None, eta: float | None 
     gen = torch.Generator().manual_seed(seed)
     ref = next(v for v in conds.values() if v is not None)
     B, W = ref.shape[0], cfg.window if conds.get("music") is None else conds["music"].shape[1]
-    cond, uncond = condition_pair(model, conds)
+    cond, uncond = condition_pair(model, conds, nulled)
     ts = ddim_timesteps(cfg.n_train_steps, steps, strength) if method == "ddim" else \
         list(range(cfg.n_train_steps))[::-1]
     noise = torch.randn((B, W, MOTION_DIM), generator=gen)
@@ -128,7 +135,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
            guidance: float | None = None, guidance_start: float = 0.0, strength: float = 1.0,
            seed: int = 0, chunk_windows: int = 16, use_retrieval: bool = True,
            constrain: bool = True, smooth_frames: float = 0.0, audio: np.ndarray | None = None,
-           progress=None) -> Motion:
+           nulled: tuple = (), progress=None) -> Motion:
     """Stage 2 for music of any length: ``motion_mg`` (T frames, 30 fps) -> ``motion_diff``.
 
     music: (T, 35) features at 30 fps; candidates: (T, K, 151) unnormalised top-k retrieved
@@ -140,7 +147,8 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     smooth_frames > 0 low-passes the result over time (Gaussian, sigma in frames): a small model
     leaves frame-to-frame residual noise that the metrics (FID_k, PFC) punish. ``constrain=False``
     switches the half-overlap constraint off (windows denoised independently, then only
-    crossfaded: for showing what the constraint buys).
+    crossfaded: for showing what the constraint buys). ``nulled``: conditions replaced by their
+    learned null at inference (the condition ablation; e.g. ``("candidates",)``).
     Windows of ``model.cfg.window`` frames, hop W/2, denoised jointly (the half-overlap
     constraint after every step but the last; the final overlaps are crossfaded / slerped)
     ``chunk_windows`` at a time (memory bounded by the chunk, not the song; chunk j starts with
@@ -219,7 +227,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
         x = generate(model, conds, steps=steps, eta=eta, guidance=guidance,
                      guidance_start=guidance_start, seed=seed + lo,
                      x_start=None if start_w is None else start_w[sl], strength=strength,
-                     after_step=after_step, progress=False)
+                     after_step=after_step, nulled=nulled, progress=False)
         done.append(x if known is None else x[1:])
     x = torch.cat(done)                                  # (n, W, 151) normalised
     raw = model.normalizer.inverse_transform(x).numpy()

@@ -40,14 +40,18 @@ class Conditioning:
 
 def ddim_timesteps(n_train: int, n_sample: int, strength: float = 1.0) -> list[int]:
     """Descending timesteps for ``n_sample`` DDIM steps over a model trained with ``n_train``.
-    ``strength`` < 1 starts part-way (SDEdit): only timesteps t < strength * n_train are kept."""
+
+    The steps are spread evenly over [0, t_s], t_s = round(strength (n_train - 1)): strength 1
+    starts from pure noise (t_s = T - 1); strength s < 1 starts part-way (SDEdit) and still takes
+    ``n_sample`` steps (fewer only where [0, t_s] holds fewer distinct integers). Both ends are
+    kept: the first step is at t_s, the last at 0 (a single step is at t_s)."""
     if not (1 <= n_sample <= n_train):
         raise ValueError(f"ddim_timesteps: n_sample must be in [1, {n_train}], found {n_sample}")
     if not (0 < strength <= 1):
         raise ValueError(f"ddim_timesteps: strength must be in (0, 1], found {strength}")
-    ts = torch.linspace(0, n_train - 1, n_sample).round().long().tolist()
-    ts = [t for t in ts if t < strength * n_train] or [0]
-    return ts[::-1]
+    t_start = int(round(strength * (n_train - 1)))
+    ts = torch.linspace(t_start, 0, n_sample).round().long().unique().tolist()
+    return sorted(ts, reverse=True)           # one step: t_s itself (x0 predicted from x_{t_s})
 
 
 def ddim_step(schedule: Schedule, x_t, x0, t: int, t_prev: int, eta: float, noise=None):

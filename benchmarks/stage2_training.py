@@ -1,0 +1,102 @@
+"""How good the course diffusion model gets per minute of CPU training: the stage-2 metrics on the
+32 held-out synthetic songs of ``_heldout.py`` at checkpoints of one training run (the course
+recipe, ``Profile.tiny()``, resumed from checkpoint to checkpoint, so the curve is one run).
+
+    python benchmarks/stage2_training.py   -> benchmarks/results/stage2_training.json (+ .png)
+
+Per checkpoint: ``steps``, ``minutes`` (cumulative training time, one torch thread per the
+profile's ``threads``), the final loss, and ``course`` / ``from_noise`` metrics (FID_k, FID_g, BAS,
+PFC); stage 1's metrics are the reference line. The course model uses
+``profiles.COURSE_TRAIN_STEPS``; this curve is what that choice was read from.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+
+from _heldout import held_out, refine_all, score  # noqa: E402
+from _machine import write_result  # noqa: E402
+
+CHECKPOINTS = (50, 100, 200, 400, 800, 1600)
+
+
+def main() -> int:
+    import torch
+    torch.set_num_threads(1)
+    from mrdlib import profiles
+    from mrdlib.course import zoo
+    from mrdlib.diffusion.data import contrastive_music_embedder, training_data
+    from mrdlib.diffusion.model import seeded_model
+    from mrdlib.diffusion.train import train
+
+    prof = profiles.Profile.tiny()
+    course = prof.refine.options()
+    from_noise = profiles.Profile.paper().refine.options()
+    cm = zoo.contrastive(prof, progress=False)
+    cdata = zoo.contrastive_data(prof)
+    cfg = zoo.diffusion_config(prof, cm, cdata.train.window)
+    held = held_out(prof, cm)
+    stage1 = score([s.stage1.motion_mg.joints() for s in held.songs], held)
+    t0 = time.perf_counter()
+    data, norm, mu, sd = training_data(cdata.train, cm, cfg.fusion.n_candidates)
+    prep_minutes = (time.perf_counter() - t0) / 60
+    model = seeded_model(prof.diffusion_train.seed, cfg, norm, music_mean=mu, music_std=sd)
+    model.attach(cm.motion_encoder, contrastive_music_embedder(cm))
+    curve, minutes = [], prep_minutes
+    with tempfile.TemporaryDirectory() as out_dir:
+        for steps in CHECKPOINTS:
+            tcfg = dataclasses.replace(prof.diffusion_train, steps=steps)
+            t = time.perf_counter()
+            result = train(model, data, tcfg, out_dir=out_dir, resume=True, progress=False)
+            minutes += (time.perf_counter() - t) / 60
+            ema = result.model
+            point = {"steps": steps, "minutes": minutes,
+                     "loss": float(np.mean([h["total"] for h in result.history[-50:]])),
+                     "course": score(refine_all(ema, held, course), held),
+                     "from_noise": score(refine_all(ema, held, from_noise), held)}
+            curve.append(point)
+            print(steps, round(minutes, 2), {k: round(v, 3) for k, v in point["course"].items()},
+                  {k: round(v, 3) for k, v in point["from_noise"].items()}, flush=True)
+    figures = {"checkpoints": list(CHECKPOINTS), "course_train_steps": prof.diffusion_train.steps,
+               "data_minutes": prep_minutes, "stage1": stage1, "curve": curve}
+    path = write_result("stage2_training", figures)
+    _plot(figures, path[:-5] + ".png")
+    print("wrote", path)
+    return 0
+
+
+def _plot(figures: dict, png: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    curve = figures["curve"]
+    mins = [p["minutes"] for p in curve]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=120)
+    for ax, key, label in zip(axes, ("fid_k", "bas", "pfc"), ("FID_k (lower is better)",
+                                                              "BAS (higher is better)",
+                                                              "PFC (lower is better)")):
+        ax.plot(mins, [p["course"][key] for p in curve], "o-", color="#1b6ca8",
+                label="stage 2, course setting")
+        ax.plot(mins, [p["from_noise"][key] for p in curve], "s--", color="#c0392b",
+                label="stage 2 from noise")
+        ax.axhline(figures["stage1"][key], color="#555", lw=1.5, ls=":", label="stage 1")
+        ax.set_xlabel("training minutes (CPU)")
+        ax.set_title(label, fontsize=11)
+        if key != "bas":
+            ax.set_yscale("log")
+    axes[0].legend(fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
