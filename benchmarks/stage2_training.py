@@ -4,10 +4,11 @@ recipe, ``Profile.tiny()``, resumed from checkpoint to checkpoint, so the curve 
 
     python benchmarks/stage2_training.py   -> benchmarks/results/stage2_training.json (+ .png)
 
-Per checkpoint: ``steps``, ``minutes`` (cumulative training time, one torch thread per the
-profile's ``threads``), the final loss, and ``course`` / ``from_noise`` metrics (FID_k, FID_g, BAS,
-PFC); stage 1's metrics are the reference line. The course model uses
-``profiles.COURSE_TRAIN_STEPS``; this curve is what that choice was read from.
+Per checkpoint: ``steps``, ``minutes`` (cumulative CPU time of training, all threads, so a busy
+machine does not stretch it; ``wall_minutes`` beside it), the final loss, and ``course`` /
+``from_noise`` metrics (FID_k, FID_g, BAS, PFC); stage 1's metrics are the reference line.
+The course model uses ``profiles.COURSE_TRAIN_STEPS``; this curve is what that choice was read
+from.
 """
 from __future__ import annotations
 
@@ -46,20 +47,21 @@ def main() -> int:
     cfg = zoo.diffusion_config(prof, cm, cdata.train.window)
     held = held_out(prof, cm)
     stage1 = score([s.stage1.motion_mg.joints() for s in held.songs], held)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     data, norm, mu, sd = training_data(cdata.train, cm, cfg.fusion.n_candidates)
-    prep_minutes = (time.perf_counter() - t0) / 60
+    prep_minutes = (time.process_time() - t0) / 60
     model = seeded_model(prof.diffusion_train.seed, cfg, norm, music_mean=mu, music_std=sd)
     model.attach(cm.motion_encoder, contrastive_music_embedder(cm))
-    curve, minutes = [], prep_minutes
+    curve, minutes, wall = [], prep_minutes, 0.0
     with tempfile.TemporaryDirectory() as out_dir:
         for steps in CHECKPOINTS:
             tcfg = dataclasses.replace(prof.diffusion_train, steps=steps)
-            t = time.perf_counter()
+            t, w = time.process_time(), time.perf_counter()
             result = train(model, data, tcfg, out_dir=out_dir, resume=True, progress=False)
-            minutes += (time.perf_counter() - t) / 60
+            minutes += (time.process_time() - t) / 60
+            wall += (time.perf_counter() - w) / 60
             ema = result.model
-            point = {"steps": steps, "minutes": minutes,
+            point = {"steps": steps, "minutes": minutes, "wall_minutes": wall,
                      "loss": float(np.mean([h["total"] for h in result.history[-50:]])),
                      "course": score(refine_all(ema, held, course), held),
                      "from_noise": score(refine_all(ema, held, from_noise), held)}
@@ -89,7 +91,7 @@ def _plot(figures: dict, png: str) -> None:
         ax.plot(mins, [p["from_noise"][key] for p in curve], "s--", color="#c0392b",
                 label="stage 2 from noise")
         ax.axhline(figures["stage1"][key], color="#555", lw=1.5, ls=":", label="stage 1")
-        ax.set_xlabel("training minutes (CPU)")
+        ax.set_xlabel("training CPU minutes")
         ax.set_title(label, fontsize=11)
         if key != "bas":
             ax.set_yscale("log")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 
 def progress_enabled(progress: bool | None = None) -> bool:
@@ -19,3 +20,10 @@ def track(iterable, progress: bool | None = None, **kwargs):
         return iterable
     from tqdm.auto import tqdm
     return tqdm(iterable, **kwargs)
+
+
+def announce(message: str, progress: bool | None = None) -> None:
+    """One line ``mrd: message`` on stderr when progress is enabled (what a long step is doing,
+    before its first progress bar)."""
+    if progress_enabled(progress):
+        print(f"mrd: {message}", file=sys.stderr, flush=True)

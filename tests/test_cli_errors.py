@@ -88,6 +88,8 @@ BAD_OPTIONS = [
     (["evaluate"], "--max-frames", "-5"),
     (["train", "contrastive"], "--epochs", "0"),
     (["train", "diffusion"], "--steps", "-2"),
+    (["demo", "--out", "o"], "--eval-songs", "1"),
+    (["demo", "--out", "o"], "--eval-songs", "0"),
 ]
 
 
@@ -107,11 +109,12 @@ def test_type_functions_accept_and_refuse():
     assert cli_args.positive_int("3") == 3
     assert cli_args.positive_float("0.5") == 0.5
     assert cli_args.non_negative_float("0") == 0.0          # render --fps 0 keeps the file's rate
+    assert cli_args.set_size("2") == 2
     for func, bad in ((cli_args.positive_int, "0"), (cli_args.positive_int, "-5"),
                       (cli_args.positive_int, "2.0"), (cli_args.positive_int, "x"),
                       (cli_args.positive_float, "0"), (cli_args.positive_float, "inf"),
                       (cli_args.positive_float, "nan"), (cli_args.non_negative_float, "-0.1"),
-                      (cli_args.non_negative_float, "inf")):
+                      (cli_args.non_negative_float, "inf"), (cli_args.set_size, "1")):
         with pytest.raises(Exception, match=rf"^expected .+, found '{re.escape(bad)}'$"):
             func(bad)
 

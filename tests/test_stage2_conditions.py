@@ -1,10 +1,10 @@
 """The course's stage 2 depends on every one of its four fused conditions, and runs the timesteps
 and guidance weights that docs/STAGE2.md states.
 
-Threshold: on held-out synthetic songs, nulling one condition moves the course output by 1.0 mm
-(the contrastive embedding, the weakest) to 3.8 mm (music) of mean joint distance
+Threshold: on 32 held-out synthetic songs, nulling one condition moves the course output by
+1.6 mm (the contrastive embedding, the weakest) to 5.4 mm (the candidates) of mean joint distance
 (benchmarks/diffusion.py, ``condition_change_m``); a condition the model ignored would move it by
-exactly 0. The test asks for a third of the weakest measured change."""
+exactly 0. The test asks for a fifth of the weakest measured change."""
 import importlib
 import os
 

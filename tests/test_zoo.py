@@ -65,18 +65,25 @@ def test_cached_model_trains_once_then_loads_and_repairs_corruption(cache):
     assert not [p for p in (cache / "models").iterdir() if p.name.startswith(".tmp")]
 
 
-def test_contrastive_from_empty_cache_then_from_cache(cache, monkeypatch):
+def test_contrastive_from_empty_cache_then_from_cache(cache, monkeypatch, capsys):
     from mrdlib.profiles import Profile, WorldConfig
     small = Profile.tiny().replace(world=WorldConfig(12, 3.0))       # a very small world
     cfg = ContrastiveConfig.tiny().replace(train={"epochs": 1})
-    first = zoo.contrastive(small, config=cfg, progress=False)
+    first = zoo.contrastive(small, config=cfg, progress=True)
+    said = capsys.readouterr().err          # a first run says what it does before it does it
+    making = said.index("mrd: first run: making the tiny profile's synthetic world "
+                        "(12 songs x 3 s)")
+    training = said.index("mrd: first run: training the contrastive model of the tiny profile")
+    assert making < said.index("synthetic world (songs)") < training   # then its progress bar
+    assert str(cache / "models") in said
     entries = list((cache / "models").iterdir())
     assert len(entries) == 1 and ({p.name for p in entries[0].iterdir()}
                                   == {"model.safetensors", "config.json"})
     assert first.meta["history"]["epoch"] == [1] and first.meta["profile"] == "tiny"
     t0 = time.perf_counter()
-    second = zoo.contrastive(small, config=cfg, progress=False)
+    second = zoo.contrastive(small, config=cfg, progress=True)
     assert time.perf_counter() - t0 < 10
+    assert "first run" not in capsys.readouterr().err                 # from the cache: silent
     data = zoo.contrastive_data(small, cfg)
     assert np.array_equal(embed_motion(first, data.test), embed_motion(second, data.test))
     assert np.array_equal(embed_music(first, data.test), embed_music(second, data.test))

@@ -28,6 +28,11 @@ def positive_int(text: str) -> int:
     return _parse(text, int, "a positive integer (1, 2, ...)", lambda v: v >= 1)
 
 
+def set_size(text: str) -> int:
+    """An integer >= 2: the size of a set that FID scores (a covariance needs two samples)."""
+    return _parse(text, int, "an integer >= 2 (FID needs two dances)", lambda v: v >= 2)
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0."""
     return _parse(text, float, "a positive, finite number",

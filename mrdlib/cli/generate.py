@@ -10,6 +10,7 @@ import os
 import time
 
 from ..errors import MrdError
+from .args import set_size
 
 OUT_HELP = """--out is written as a unit: into a temporary .NAME.tmp-* folder beside it, which
 replaces it whole at the end, so an interrupted, killed or failed run leaves the previous output
@@ -37,7 +38,7 @@ def add_pipeline_parsers(sub) -> None:
                    "mrd_out; see below)")
     d.add_argument("--profile", default=None, help="tiny (default, MRD_PROFILE) or paper")
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--eval-songs", type=int, default=None,
+    d.add_argument("--eval-songs", type=set_size, default=None,
                    help="held-out songs in the metrics table (default: all test songs)")
     d.add_argument("--no-video", action="store_true", help="skip the MP4")
     d.set_defaults(func=cmd_demo)

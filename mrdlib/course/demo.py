@@ -165,6 +165,9 @@ def demo(out: str, *, music=None, profile=None, seed: int = 0, eval_songs: int |
     from .pipeline import MotionRAGDiff, course_world
 
     t_start = time.perf_counter()
+    if eval_songs is not None and not (isinstance(eval_songs, int) and eval_songs >= 2):
+        raise MrdError(f"demo: eval_songs expected an integer >= 2 (FID needs two dances), "
+                       f"found {eval_songs!r}")
     song = Music.load(music) if music is not None else None   # bad music fails before training
     out = os.path.abspath(os.fspath(out))
     check_output_folder(out, "demo")                          # and so does a folder of others'

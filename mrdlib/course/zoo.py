@@ -33,6 +33,7 @@ from typing import Callable
 
 from .. import __version__, profiles
 from ..errors import ModelError
+from ..progress import announce
 
 # ------------------------------------------------------------------------------------------------
 # Shared machinery
@@ -78,16 +79,20 @@ def _publish(tmp: Path, final: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def cached_model(kind: str, profile: str, key: str, train: Callable[[], tuple], load: Callable):
+def cached_model(kind: str, profile: str, key: str, train: Callable[[], tuple], load: Callable,
+                 progress: bool | None = None):
     """Load ``models/<kind>-<profile>-<key>`` with ``load(folder)``, or call ``train()`` ->
     ``(model, meta)``, save it there (``model.save(folder, meta=meta)``) and return it. A corrupt
-    entry (ModelError on load) is trained again."""
+    entry (ModelError on load) is trained again. Training is announced on stderr first (the
+    ``progress`` switch of ``mrdlib.progress``)."""
     final = cache_dir() / "models" / f"{kind}-{profile}-{key}"
     if final.exists():
         try:
             return load(final)
         except ModelError:
             shutil.rmtree(final, ignore_errors=True)
+    announce(f"first run: training the {kind} model of the {profile} profile; it is cached in "
+             f"{final.parent} for later runs", progress)
     model, meta = train()
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{kind}-", dir=final.parent))
@@ -116,8 +121,10 @@ class ContrastiveData:
     test: object
 
 
-def contrastive_data(profile: str | None = None, config=None) -> ContrastiveData:
-    """The windows the course's contrastive model is trained and evaluated on (cached .npz)."""
+def contrastive_data(profile: str | None = None, config=None,
+                     progress: bool | None = None) -> ContrastiveData:
+    """The windows the course's contrastive model is trained and evaluated on (cached .npz); the
+    first run announces and shows the synthesis of the world and its windows (``progress``)."""
     from ..data.synth import make_dataset
     from ..data.windows import WindowSet, paired_windows
 
@@ -136,15 +143,17 @@ def contrastive_data(profile: str | None = None, config=None) -> ContrastiveData
             return ContrastiveData(*(WindowSet.load(folder / f"{s}.npz") for s in splits))
         except Exception:  # unreadable cache entry: rebuild it below
             shutil.rmtree(folder, ignore_errors=True)
-    dataset = make_dataset(n_songs, seconds, seed)
+    announce(f"first run: making the {name} profile's synthetic world ({n_songs} songs x "
+             f"{seconds:g} s) and its training windows; cached in {folder.parent}", progress)
+    dataset = make_dataset(n_songs, seconds, seed, progress=progress)
     sets = {}
     for s in splits:
         if s == "train":
             sets[s] = paired_windows(dataset.split(s), config.window_s, config.stride_s,
-                                     with_audio=with_audio)
+                                     with_audio=with_audio, progress=progress)
         else:
             sets[s] = paired_windows(dataset.split(s), config.window_s, config.window_s,
-                                     with_audio=with_audio).one_per_music()
+                                     with_audio=with_audio, progress=progress).one_per_music()
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-data-", dir=folder.parent))
     for s in splits:
@@ -162,7 +171,7 @@ def contrastive(profile: str | None = None, *, config=None, progress: bool | Non
     prof = profiles.resolve(profile)
     name = prof.name
     config = config or prof.contrastive
-    data = contrastive_data(prof, config)
+    data = contrastive_data(prof, config, progress=progress)
     data_fp = data.train.fingerprint() + data.val.fingerprint()
     key = cache_key(config=config.to_dict(), data=data_fp, src=source_fingerprint("contrastive"))
 
@@ -171,7 +180,7 @@ def contrastive(profile: str | None = None, *, config=None, progress: bool | Non
         return result.model, {"history": result.history, "data_fingerprint": data_fp,
                               "profile": name, "mrdlib": __version__}
 
-    return cached_model("contrastive", name, key, train, ContrastiveModel.load)
+    return cached_model("contrastive", name, key, train, ContrastiveModel.load, progress)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -197,7 +206,7 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     prof = profiles.resolve(profile)
     name = prof.name
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
-    cdata = contrastive_data(prof)
+    cdata = contrastive_data(prof, progress=progress)
     cfg = diffusion_config(prof, cm, cdata.train.window, config=config, retrieval=retrieval)
     tcfg = prof.diffusion_train if steps is None else dataclasses.replace(prof.diffusion_train,
                                                                           steps=steps)
@@ -224,7 +233,8 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
         m.meta = json.loads((folder / "config.json").read_text()).get("meta", {})
         return m
 
-    return cached_model("diffusion" if retrieval else "diffusion-only", name, key, fit, load)
+    return cached_model("diffusion" if retrieval else "diffusion-only", name, key, fit, load,
+                        progress)
 
 
 def diffusion_config(profile, contrastive_model, window: int, *, config=None,

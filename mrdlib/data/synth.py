@@ -213,11 +213,14 @@ def split_of_song(rank_in_style: int, n_in_style: int) -> str:
 
 
 def make_dataset(n_songs: int, seconds: float, seed: int, *, fps: float = 30,
-                 dancers_per_song: int = 2, sr: int = 22050, n_dancers: int = 10) -> SynthDataset:
+                 dancers_per_song: int = 2, sr: int = 22050, n_dancers: int = 10,
+                 progress: bool | None = False) -> SynthDataset:
     """``n_songs`` songs (styles in turn) of ``seconds`` each, each danced by ``dancers_per_song``
     dancers drawn from a pool of ``n_dancers`` (so dancers recur across songs, as in AIST++).
     Items are named like AIST++ sequences (``gBR_sBM_cAll_d03_mBR0_ch01``); the audio array of one
-    song is shared by its dancers. Deterministic for ``seed``."""
+    song is shared by its dancers. Deterministic for ``seed``. ``progress``: a bar over the songs
+    (``mrdlib.progress``; off by default)."""
+    from ..progress import track
     if not (isinstance(n_songs, (int, np.integer)) and n_songs >= 1):
         raise DataError(f"n_songs: expected a positive integer, found {n_songs!r}")
     if not (isinstance(dancers_per_song, (int, np.integer)) and 1 <= dancers_per_song <= n_dancers):
@@ -226,7 +229,7 @@ def make_dataset(n_songs: int, seconds: float, seed: int, *, fps: float = 30,
     rng = np.random.default_rng([int(seed), 4])
     counts = {s: sum(1 for i in range(n_songs) if STYLES[i % len(STYLES)] == s) for s in STYLES}
     items = []
-    for i in range(n_songs):
+    for i in track(range(n_songs), progress, desc="synthetic world (songs)"):
         style = STYLES[i % len(STYLES)]
         rank = i // len(STYLES)
         song_seed = int(np.random.default_rng([int(seed), 5, i]).integers(0, 2**31 - 1))

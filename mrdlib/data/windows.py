@@ -102,7 +102,8 @@ class WindowSet:
 
 
 def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float = MODEL_FPS, *,
-                   with_audio: bool = False, multiple_of: int = 4) -> WindowSet:
+                   with_audio: bool = False, multiple_of: int = 4,
+                   progress: bool | None = False) -> WindowSet:
     """Cut each item (anything with ``.audio`` (N,) float, ``.sr`` Hz, ``.motion`` a Motion and
     ``.name``, e.g. ``SynthSong``) into paired windows of ``window_s`` seconds every ``stride_s``.
 
@@ -110,9 +111,10 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
     downsample 4x). Music features (``mrdlib.audio.music_features``, 30 fps) are computed once per
     distinct audio; beats come from their beat column. ``with_audio`` also keeps each window's
     audio resampled to 16 kHz for the spectrogram music encoder. Items shorter than one window
-    contribute nothing; an empty result raises DataError.
+    contribute nothing; an empty result raises DataError. ``progress``: a bar over the items.
     """
     from .. import audio as mrd_audio
+    from ..progress import track
 
     items = list(dataset_items)
     if fps != mrd_audio.FEATURE_FPS:
@@ -126,7 +128,7 @@ def paired_windows(dataset_items, window_s: float, stride_s: float, fps: float =
     features: dict[str, tuple[int, np.ndarray, np.ndarray, np.ndarray | None]] = {}
     out = {k: [] for k in ("motion", "music", "beats", "seq", "music_id", "start", "audio")}
     names = []
-    for s, item in enumerate(items):
+    for s, item in enumerate(track(items, progress, desc="windows (music features)")):
         for attr in ("audio", "sr", "motion"):
             if not hasattr(item, attr):
                 raise DataError(f"paired_windows: item {s} has no .{attr}; expected "
