@@ -145,3 +145,24 @@ def test_cli_help_has_examples():
         r = _mrd(*cmd)
         assert r.returncode == 0, (cmd, r.stderr)
     assert "examples" in _mrd("generate", "--help").stdout
+
+
+def test_the_cached_course_graph_is_the_graph_built_from_the_world(pipe):
+    """fit() loads the course graph from the zoo cache; it must equal a graph built now from the
+    course world's training split (same clips, edges, costs, embeddings) and give the same
+    stage-1 dance."""
+    from mrdlib.graph.stage1 import Embedder, build_graph, stage1
+    built = build_graph(list(course_world().split("train")),
+                        Embedder.from_contrastive(pipe.contrastive))
+    a, b = pipe.graph, built
+    np.testing.assert_array_equal(a.nodes, b.nodes)
+    for f in ("src", "dst", "natural"):
+        np.testing.assert_array_equal(getattr(a.edges, f), getattr(b.edges, f))
+    np.testing.assert_allclose(a.edges.cost, b.edges.cost, rtol=1e-6)
+    np.testing.assert_allclose(a.bank.emb, b.bank.emb, rtol=1e-6)
+    song = make_song("BR", 6.0, seed=61)
+    from mrdlib import audio
+    feats = audio.music_features(song.audio, song.sr)
+    emb = Embedder.from_contrastive(pipe.contrastive)
+    np.testing.assert_allclose(stage1(feats, a, emb).motion_mg.joints(),
+                               stage1(feats, b, emb).motion_mg.joints(), atol=1e-6)

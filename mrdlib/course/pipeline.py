@@ -23,6 +23,7 @@ import numpy as np
 from .. import profiles
 from ..errors import DataError, ModelError
 from ..motion import MODEL_FPS, Motion
+from .zoo import course_world, database_fingerprint  # noqa: F401  (public here too)
 
 CONTRASTIVE_DIR = "contrastive"
 DIFFUSION_DIR = "diffusion"
@@ -43,20 +44,6 @@ class Generation:
     duration: float
     stage: int
     music: object = None
-
-
-def course_world(profile=None):
-    """The synthetic world the course models learn from (``profile.world``: the same songs and
-    split as the zoo's contrastive data): a ``SynthDataset``; its ``test`` songs are never seen
-    in training."""
-    from ..data.synth import make_dataset
-    world = profiles.resolve(profile).world
-    return make_dataset(world.n_songs, world.seconds, world.seed)
-
-
-def database_fingerprint(motions) -> str:
-    from .manifest import fingerprint_arrays
-    return fingerprint_arrays(*[np.asarray(m.rotations, np.float32) for m in motions])
 
 
 class MotionRAGDiff:
@@ -84,19 +71,22 @@ class MotionRAGDiff:
         from ..graph.stage1 import Embedder, _motions_of, build_graph
         from . import zoo
         prof = profiles.resolve(profile)
-        if dataset is None:
-            dataset = course_world(prof).split("train")
-        motions, names = _motions_of(dataset)
-        if not motions:
-            raise DataError("fit: expected a database with at least one motion, found none")
-        # the graph keeps take names (no edges into overlapping windows of the same take)
-        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
-                     .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
         cm = zoo.contrastive(prof, progress=progress)
-        graph = build_graph(motions30, Embedder.from_contrastive(cm),
-                            config=graph_config or prof.graph)
+        if dataset is None:          # the course world's training split: graph cached by the zoo
+            graph, fingerprint = zoo.course_graph(prof, contrastive_model=cm, config=graph_config,
+                                                  progress=progress)
+        else:
+            motions, names = _motions_of(dataset)
+            if not motions:
+                raise DataError("fit: expected a database with at least one motion, found none")
+            # the graph keeps take names (no edges into overlapping windows of the same take)
+            motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
+                         .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
+            graph = build_graph(motions30, Embedder.from_contrastive(cm),
+                                config=graph_config or prof.graph)
+            fingerprint = database_fingerprint(motions30)
         dm = zoo.diffusion(prof, progress=progress, contrastive_model=cm)
-        return cls(cm, graph, dm, prof, database_fingerprint(motions30))
+        return cls(cm, graph, dm, prof, fingerprint)
 
     # ---- persistence --------------------------------------------------------------------------
     def save(self, folder) -> str:

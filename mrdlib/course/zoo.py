@@ -6,6 +6,8 @@ Cache layout (``cache_dir()`` = ``$MRD_CACHE`` or ``~/.cache/mrdlib``)::
     <cache>/data/<name>-<profile>-<key>/{train,val,test}.npz      windowed data sets
     <cache>/models/<name>-<profile>-<key>/model.safetensors        weights
                                          /config.json             config + metadata (history, ...)
+    <cache>/models/graph-<profile>-<key>/graph.{npz,json}          the course motion graph
+                                        /database.json            its database fingerprint
 
 The key is a hash of everything the result depends on: the model config, the data (the windows'
 own fingerprint, itself keyed by the data settings and the source code that makes the data), the
@@ -235,6 +237,74 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
 
     return cached_model("diffusion" if retrieval else "diffusion-only", name, key, fit, load,
                         progress)
+
+
+def course_world(profile=None):
+    """The synthetic world the course models learn from (``profile.world``: the same songs and
+    split as ``contrastive_data``): a ``SynthDataset``; its ``test`` songs are never seen in
+    training."""
+    from ..data.synth import make_dataset
+    world = profiles.resolve(profile).world
+    return make_dataset(world.n_songs, world.seconds, world.seed)
+
+
+def database_fingerprint(motions) -> str:
+    """Fingerprint of a motion database (the rotations of every take, float32)."""
+    import numpy as np
+
+    from .manifest import fingerprint_arrays
+    return fingerprint_arrays(*[np.asarray(m.rotations, np.float32) for m in motions])
+
+
+class _CachedGraph:
+    """A MotionGraph and its database fingerprint, in the shape ``cached_model`` stores."""
+
+    def __init__(self, graph, fingerprint: str):
+        self.graph, self.fingerprint = graph, fingerprint
+
+    def save(self, folder, meta=None) -> None:
+        from ..io_utils import atomic_write_text
+        self.graph.save(Path(folder) / "graph")
+        atomic_write_text(Path(folder) / "database.json",
+                          json.dumps({"fingerprint": self.fingerprint, **(meta or {})}))
+
+    @classmethod
+    def load(cls, folder) -> "_CachedGraph":
+        from ..graph import MotionGraph
+        try:
+            fingerprint = json.loads((Path(folder) / "database.json").read_text())["fingerprint"]
+            return cls(MotionGraph.load(Path(folder) / "graph"), fingerprint)
+        except (OSError, ValueError, KeyError, TypeError) as e:   # DataError is a ValueError
+            raise ModelError(f"{folder}: unreadable cached motion graph ({e})") from None
+
+
+def course_graph(profile=None, *, contrastive_model=None, config=None,
+                 progress: bool | None = None):
+    """(graph, database fingerprint): the pruned motion graph of the course world's training
+    split (``pipeline.course_world``), clips embedded by the course contrastive model, built once
+    and cached (building it needs the whole synthetic world: seconds on every run otherwise).
+    The key covers the world, the graph config, the contrastive model and the source of
+    ``graph/`` and of the data."""
+    from ..graph.stage1 import Embedder, _motions_of, build_graph
+    from ..motion import MODEL_FPS
+
+    prof = profiles.resolve(profile)
+    cm = contrastive_model if contrastive_model is not None else contrastive(prof)
+    config = config or prof.graph
+    cm_key = cache_key(config=cm.config.to_dict(),
+                       meta=getattr(cm, "meta", {}).get("data_fingerprint"))
+    key = cache_key(world=dataclasses.asdict(prof.world), graph=dataclasses.asdict(config),
+                    contrastive=cm_key, src=source_fingerprint("graph", *DATA_SOURCES))
+
+    def build():
+        motions, names = _motions_of(course_world(prof).split("train"))
+        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
+                     .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
+        graph = build_graph(motions30, Embedder.from_contrastive(cm), config=config)
+        return _CachedGraph(graph, database_fingerprint(motions30)), {"profile": prof.name}
+
+    entry = cached_model("graph", prof.name, key, build, _CachedGraph.load, progress)
+    return entry.graph, entry.fingerprint
 
 
 def diffusion_config(profile, contrastive_model, window: int, *, config=None,
