@@ -4,11 +4,11 @@ recipe, ``Profile.tiny()``, resumed from checkpoint to checkpoint, so the curve 
 
     python benchmarks/stage2_training.py   -> benchmarks/results/stage2_training.json (+ .png)
 
-Per checkpoint: ``steps``, ``minutes`` (cumulative CPU time of training, all threads, so a busy
-machine does not stretch it; ``wall_minutes`` beside it), the final loss, and ``course`` /
-``from_noise`` metrics (FID_k, FID_g, BAS, PFC); stage 1's metrics are the reference line.
-The course model uses ``profiles.COURSE_TRAIN_STEPS``; this curve is what that choice was read
-from.
+Per checkpoint: ``steps``; ``minutes`` (cumulative CPU time of training, all threads) and
+``wall_minutes`` (both stretch on a shared machine, so the plot's axis is the step count;
+``benchmarks/diffusion.py`` times the course model's 400 steps alone); the final loss; and the
+``course`` / ``from_noise`` metrics (FID_k, FID_g, BAS, PFC). Stage 1's metrics are the
+reference line. The course model's ``profiles.COURSE_TRAIN_STEPS`` was read from this curve.
 """
 from __future__ import annotations
 
@@ -76,12 +76,19 @@ def main() -> int:
     return 0
 
 
+def replot(json_path: str) -> None:
+    """Redraw the PNG from a stored JSON (``python -c "import stage2_training as s;
+    s.replot('results/stage2_training.json')"`` from ``benchmarks/``)."""
+    import json
+    _plot(json.load(open(json_path)), json_path[:-5] + ".png")
+
+
 def _plot(figures: dict, png: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     curve = figures["curve"]
-    mins = [p["minutes"] for p in curve]
+    mins = [p["steps"] for p in curve]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=120)
     for ax, key, label in zip(axes, ("fid_k", "bas", "pfc"), ("FID_k (lower is better)",
                                                               "BAS (higher is better)",
@@ -91,7 +98,8 @@ def _plot(figures: dict, png: str) -> None:
         ax.plot(mins, [p["from_noise"][key] for p in curve], "s--", color="#c0392b",
                 label="stage 2 from noise")
         ax.axhline(figures["stage1"][key], color="#555", lw=1.5, ls=":", label="stage 1")
-        ax.set_xlabel("training CPU minutes")
+        ax.set_xlabel("training steps (400 = 0.6 min on 2 quiet cores)")
+        ax.set_xscale("log")
         ax.set_title(label, fontsize=11)
         if key != "bas":
             ax.set_yscale("log")

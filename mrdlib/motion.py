@@ -225,22 +225,35 @@ class MotionNormalizer:
         return self
 
     def _scale(self, like):
-        rng = np.maximum(self.max_ - self.min_, self.eps)
+        """(lo, range, varies) as arrays or tensors like ``like``; ``varies`` is False for the
+        dimensions that never vary in the fitted data (range below ``eps``)."""
+        span = self.max_ - self.min_
+        varies = span >= self.eps
+        rng = np.where(varies, span, 1.0).astype(np.float32)
         lo = self.min_
         if hasattr(like, "detach"):
             import torch
             return (torch.as_tensor(lo, dtype=like.dtype, device=like.device),
-                    torch.as_tensor(rng, dtype=like.dtype, device=like.device))
-        return lo, rng
+                    torch.as_tensor(rng, dtype=like.dtype, device=like.device),
+                    torch.as_tensor(varies, device=like.device))
+        return lo, rng, varies
 
     def transform(self, x):
-        """(..., 151) -> (..., 151) in [-1, 1]; numpy or torch."""
-        lo, rng = self._scale(x)
-        return 2 * (x - lo) / rng - 1
+        """(..., 151) -> (..., 151) in [-1, 1] over the fitted range; numpy or torch. A dimension
+        that never varied maps to 0 whatever its value (a small stray value there would otherwise
+        be divided by ~0 and reach the model as a huge input)."""
+        lo, rng, varies = self._scale(x)
+        y = 2 * (x - lo) / rng - 1
+        return y * varies if hasattr(y, "detach") else np.where(varies, y, 0).astype(y.dtype)
 
     def inverse_transform(self, x):
-        lo, rng = self._scale(x)
-        return (x + 1) / 2 * rng + lo
+        """Inverse of ``transform``: a dimension that never varied returns its fitted value."""
+        lo, rng, varies = self._scale(x)
+        y = (x + 1) / 2 * rng + lo
+        if hasattr(y, "detach"):
+            import torch
+            return torch.where(varies, y, lo)
+        return np.where(varies, y, lo).astype(y.dtype)
 
     def state_dict(self) -> dict:
         return {"min": self.min_.tolist(), "max": self.max_.tolist(), "eps": self.eps}

@@ -216,7 +216,7 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
                        meta=getattr(cm, "meta", {}).get("data_fingerprint"))
     key = cache_key(config=cfg.to_dict(), train=dataclasses.asdict(tcfg),
                     data=cdata.train.fingerprint(), contrastive=cm_key,
-                    src=source_fingerprint("diffusion"))
+                    src=source_fingerprint("diffusion", "motion.py"))
     embedder = contrastive_music_embedder(cm)
 
     def fit():

@@ -193,8 +193,9 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
         mg_vec = motion_mg.to_vector()
         drift = root_drift(mg_vec) - _root_centre(model)              # (T, 2)
         mg_vec[:, _ROOT_XZ] -= drift.astype(np.float32)               # the drift-free frame
-        if strength < 1.0:
-            start_w = model.normalizer.transform(torch.as_tensor(slices_of(mg_vec, starts, W)))
+        if strength < 1.0:            # clamped to the data range the model was trained on
+            start_w = model.normalizer.transform(
+                torch.as_tensor(slices_of(mg_vec, starts, W))).clamp(-1, 1)
     gen = torch.Generator().manual_seed(seed + 1)
     from ..progress import track
     chunks, a = [], 0
