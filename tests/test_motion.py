@@ -118,3 +118,29 @@ def test_atomic_writes_leave_normal_permissions_and_nothing_on_failure(tmp_path)
             open(tmp, "w").write("half")
             raise RuntimeError("interrupted")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+
+
+def test_normaliser_maps_a_dimension_that_never_varied_to_zero_whatever_its_value():
+    """A dimension constant in the fitted data (e.g. a joint angle the dances never use) maps to
+    0 for any input and back to its fitted value: a small stray value there (stage 1's seam
+    smoothing leaves up to 0.2) used to be divided by ~1e-6 and reach the model as ~4e5."""
+    import torch
+
+    from mrdlib.motion import MotionNormalizer
+    rng = np.random.default_rng(0)
+    v = rng.uniform(-2, 3, (40, 151))
+    v[:, 99] = 0.25                                   # never varies
+    n = MotionNormalizer().fit(v)
+    x = rng.uniform(-2, 3, (7, 151))
+    x[:, 99] = [0.25, 0.0, 0.21, -3.0, 1e3, 0.25, 0.3]
+    y = n.transform(x)
+    assert np.all(y[:, 99] == 0) and np.abs(np.delete(y, 99, axis=1)).max() < 2.5
+    np.testing.assert_allclose(y[:, 0], 2 * (x[:, 0] - v[:, 0].min()) / np.ptp(v[:, 0]) - 1,
+                               rtol=1e-5)
+    back = n.inverse_transform(y)
+    np.testing.assert_allclose(back[:, 99], 0.25)
+    np.testing.assert_allclose(np.delete(back, 99, axis=1), np.delete(x, 99, axis=1), rtol=1e-5,
+                               atol=1e-5)
+    t = n.transform(torch.as_tensor(x, dtype=torch.float32))
+    assert float(t[:, 99].abs().max()) == 0.0
+    np.testing.assert_allclose(n.inverse_transform(t).numpy(), back, rtol=1e-5, atol=1e-5)
