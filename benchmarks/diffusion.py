@@ -9,8 +9,9 @@ dropped) and a plain-concatenation fusion (``FusionConfig.layers = 0``: the cond
 concatenated with no pairwise attention), same recipe and budget.
 
 Two inference settings, every row with the same seeds:
-- ``course``: ``Profile.tiny().refine`` (SDEdit from motion_mg at t_s = 8 of T = 1000, DDIM steps
-  8, 4, 0, guidance 3 at every step);
+- ``course``: ``Profile.tiny().refine`` (SDEdit from motion_mg at t_s = 3 of T = 1000, DDIM steps
+  3, 0, guidance 3 at every step), chosen from ``course_setting_sweep`` (the same model at other
+  start steps t_s, step counts and guidance weights);
 - ``from_noise``: ``Profile.paper().refine`` (pure noise, the model's 10 DDIM steps, guidance 2
   ramped from 0; the retrieval enters only as a condition), as the paper generates.
 
@@ -37,6 +38,9 @@ sys.path.insert(0, HERE)
 from _heldout import held_out, mean_distance, refine_all, score  # noqa: E402
 from _machine import write_result  # noqa: E402
 
+#: (t_s, DDIM steps, guidance w) of the course-setting sweep (SDEdit from motion_mg, eta 0).
+SWEEP = ((3, 2, 2.0), (3, 2, 3.0), (5, 2, 3.0), (8, 2, 3.0), (8, 3, 2.0), (8, 3, 3.0),
+         (8, 3, 4.0), (12, 3, 3.0), (30, 3, 3.0))
 ABLATION_ROWS = ("full", "no_music", "no_beats", "no_candidates", "no_music_emb",
                  "concat_fusion")
 
@@ -86,6 +90,14 @@ def main() -> int:
     figures["mean_joint_distance_to_motion_mg"] = {
         row: mean_distance(runs[row], runs["stage1"])
         for row in ("stage2", "stage2_from_noise", "diffusion_only")}
+
+    # -- the course setting, chosen from a sweep of the same model -----------------------------
+    T = model.cfg.n_train_steps
+    figures["course_setting_sweep"] = [
+        {"t_start": ts, "steps": n, "guidance": w,
+         **score(refine_all(model, held, {"strength": ts / (T - 1), "steps": n, "guidance": w,
+                                          "guidance_start": w, "eta": 0.0}), held)}
+        for ts, n, w in SWEEP]
 
     # -- the condition ablation (inference-time nulls; the concatenation model is retrained) ----
     ablation = {}

@@ -63,11 +63,11 @@ class RefineConfig:
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
 
 
-#: The course's stage 2 (the tiny profile): SDEdit from motion_mg at t_s = round(0.008 (T - 1))
-#: = 8, three deterministic DDIM steps (8, 4, 0), guidance w = 3 at every step. Measured on 32
-#: held-out synthetic songs (benchmarks/diffusion.py): the setting of those tried with the lowest
-#: FID_k whose BAS stays within 5% of stage 1's.
-COURSE_REFINE = RefineConfig(strength=0.008, steps=3, guidance=3.0, guidance_start=3.0, eta=0.0)
+#: The course's stage 2 (the tiny profile): SDEdit from motion_mg at t_s = round(0.003 (T - 1))
+#: = 3, two deterministic DDIM steps (3, 0), guidance w = 3 at every step. Chosen on 32 held-out
+#: synthetic songs (benchmarks/diffusion.py, ``course_setting_sweep``): the setting tried with the
+#: lowest FID_k and PFC, BAS within 5% of stage 1's.
+COURSE_REFINE = RefineConfig(strength=0.003, steps=2, guidance=3.0, guidance_start=3.0, eta=0.0)
 #: Training steps of the course diffusion model (benchmarks/stage2_training.py: the curve).
 COURSE_TRAIN_STEPS = 400
 
@@ -92,8 +92,8 @@ class Profile:
     def tiny(cls) -> "Profile":
         """Seconds on 2 CPU cores. The world is many short songs (48 x 10 s): song variety is
         what held-out retrieval needs (measured: recall@1 0.31 with 16 training songs, 0.55-0.71
-        with 32). Stage 2 refines motion_mg by SDEdit: noised to t_s = 8 of T = 1000, then 3
-        deterministic DDIM steps (t = 8, 4, 0) with guidance w = 3 at every step, all four
+        with 32). Stage 2 refines motion_mg by SDEdit: noised to t_s = 3 of T = 1000, then 2
+        deterministic DDIM steps (t = 3, 0) with guidance w = 3 at every step, all four
         conditions fused (chosen by measurement in benchmarks/diffusion.py; from pure noise the
         minutes-trained tiny model is far worse than stage 1)."""
         c = _configs()

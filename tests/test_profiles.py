@@ -23,7 +23,7 @@ def test_named_trees_hold_every_part_and_pass_their_check():
     assert paper.diffusion.denoiser.layers == 8 and paper.diffusion.n_train_steps == 1000
     assert paper.diffusion.sample_steps == 50 and paper.refine.strength == 1.0
     assert (tiny.world.n_songs, tiny.world.seconds) == (48, 10.0)
-    assert tiny.refine == RefineConfig(strength=0.008, steps=3, guidance=3.0, guidance_start=3.0,
+    assert tiny.refine == RefineConfig(strength=0.003, steps=2, guidance=3.0, guidance_start=3.0,
                                        eta=0.0)
     assert tiny.diffusion.n_train_steps == 1000 and tiny.refine.smooth_frames == 0.0
 

@@ -66,11 +66,11 @@ def test_course_setting_runs_the_stated_timesteps_with_guidance_at_every_step(pi
     _stage2(pipe, song)
     course = profiles.Profile.tiny().refine
     ts = ddim_timesteps(pipe.profile.diffusion.n_train_steps, course.steps, course.strength)
-    assert ts == [8, 4, 0]
+    assert ts == [3, 0]
     assert [t for t, _ in calls[:len(ts)]] == ts              # first chunk of windows
     assert {w for _, w in calls} == {course.guidance} and course.guidance > 1.0
     doc = open(os.path.join(ROOT, "docs", "STAGE2.md")).read()
-    assert "t = 8, 4, 0" in doc and f"w = {course.guidance:g}" in doc
+    assert "t = 3, 0" in doc and f"w = {course.guidance:g}" in doc
     assert f"T = {pipe.profile.diffusion.n_train_steps}" in doc
 
 

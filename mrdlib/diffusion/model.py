@@ -32,7 +32,7 @@ class DiffusionConfig:
 
     window: int = 60                 # frames per training/long-form window (EDGE: 150 = 5 s)
     n_train_steps: int = 1000        # diffusion steps T (EDGE: 1000): the course refinement
-                                     # starts at t_s ~ 8, a noise level T = 50 cannot express
+                                     # starts at t_s = 3, a noise level T = 50 cannot express
     sample_steps: int = 10           # DDIM steps at inference (EDGE: 50)
     eta: float = 1.0                 # DDIM eta (EDGE: 1); tests use 0 for determinism
     guidance: float = 2.0            # classifier-free guidance weight w (EDGE: 2)
