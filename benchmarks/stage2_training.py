@@ -27,7 +27,7 @@ sys.path.insert(0, HERE)
 from _heldout import held_out, refine_all, score  # noqa: E402
 from _machine import write_result  # noqa: E402
 
-CHECKPOINTS = (50, 100, 200, 400, 800, 1600)
+CHECKPOINTS = (50, 100, 200, 400, 800, 1200)
 
 
 def main() -> int:

@@ -2,7 +2,7 @@
 and guidance weights that docs/STAGE2.md states.
 
 Threshold: on 32 held-out synthetic songs, nulling one condition moves the course output by
-1.6 mm (the contrastive embedding, the weakest) to 5.4 mm (the candidates) of mean joint distance
+1.7 mm (the contrastive embedding, the weakest) to 6.9 mm (the music) of mean joint distance
 (benchmarks/diffusion.py, ``condition_change_m``); a condition the model ignored would move it by
 exactly 0. The test asks for a fifth of the weakest measured change."""
 import importlib
