@@ -9,6 +9,8 @@ Per checkpoint: ``steps``; ``minutes`` (cumulative CPU time of training, all thr
 ``benchmarks/diffusion.py`` times the course model's 400 steps alone); the final loss; and the
 ``course`` / ``from_noise`` metrics (FID_k, FID_g, BAS, PFC). Stage 1's metrics are the
 reference line. The course model's ``profiles.COURSE_TRAIN_STEPS`` was read from this curve.
+The run trains on one thread (the course model on the profile's two), so its weights are the
+same recipe's, not bit-identical to the course model's.
 """
 from __future__ import annotations
 
@@ -55,7 +57,9 @@ def main() -> int:
     curve, minutes, wall = [], prep_minutes, 0.0
     with tempfile.TemporaryDirectory() as out_dir:
         for steps in CHECKPOINTS:
-            tcfg = dataclasses.replace(prof.diffusion_train, steps=steps)
+            # one thread: two OpenMP threads on a shared 2-core machine stall at every barrier
+            # (measured: 100 steps took 8 CPU-minutes beside a busy process instead of 0.2)
+            tcfg = dataclasses.replace(prof.diffusion_train, steps=steps, threads=1)
             t, w = time.process_time(), time.perf_counter()
             result = train(model, data, tcfg, out_dir=out_dir, resume=True, progress=False)
             minutes += (time.process_time() - t) / 60

@@ -24,25 +24,33 @@
 # - Name the **quirks** (the energy-expenditure bug, fixed 1/60 s and 1/120 s steps) and say why we
 #   keep them by default.
 # - Produce a table in the paper's format and put it beside the published ones.
+# - Run the **condition ablation** of stage 2 (each of the four conditions replaced by its learned
+#   null) and read which conditions the trained model relies on.
 #
 # ## Prerequisites
 #
-# - Notebook 00 (skeleton and FK) and 01 (the data, music beats). Notebooks 02-07 are not needed.
-# - About 40 minutes; about 30 s of CPU.
+# - Notebook 00 (skeleton and FK) and 01 (the data, music beats); notebook 07 (stage 2) for
+#   sections 8-9. The course models come from the zoo cache (`tools/warm_cache.py`).
+# - About 45 minutes; about a minute of CPU once the course models are cached.
 
 # %% [markdown]
 # ## Setup
 
 # %%
+import json
 import os
 
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Markdown, display
 
 import mrdlib
-from mrdlib import metrics
-from mrdlib.course.pipeline import course_world
+from mrdlib import metrics, profiles
+from mrdlib.course import zoo
+from mrdlib.course.pipeline import MotionRAGDiff, course_world
 from mrdlib.data import aistpp
+from mrdlib.diffusion import CONDITIONS, ddim_timesteps, refine
+from mrdlib.metrics.evaluate import DIGITS
 from mrdlib.metrics.fid import prepare_sequences
 from mrdlib.metrics.geometric import FEATURES
 from mrdlib.skeleton import SMPL24
@@ -325,21 +333,34 @@ print(len(pool), "dances in the pool;", len(gt), "test dances of",
 
 
 # %% [markdown]
-# The methods join the table: a **random walk** on the pruned motion graph (stitched like stage 1),
-# **Stage 1** (`motion_mg`), **Stage 2** (`motion_diff`, the course setting of
-# `mrdlib.profiles.Profile.tiny().refine`) and the **diffusion-only** baseline (the same denoiser
-# trained with the same budget but without the retrieved candidates, sampled from noise): the
-# comparison the paper makes against EDGE. Each dances every test song once.
+# The methods join the table, each dancing every test song once:
+#
+# - a **random walk** on the pruned motion graph (stitched like stage 1, blind to the music);
+# - **Stage 1** (`motion_mg`, retrieval on the graph);
+# - **Stage 2** (`motion_diff`) at the **course setting** `pipe.profile.refine`
+#   (`mrdlib.profiles.Profile.tiny().refine`): SDEdit, i.e. `motion_mg` noised to step $t_s$ of
+#   the model's $T$ training steps and denoised by a few deterministic DDIM steps with
+#   classifier-free guidance, all four conditions fused (`docs/STAGE2.md`);
+# - the **diffusion-only** baseline: the same denoiser recipe and training budget without the
+#   retrieved candidates, sampled **from pure noise** with the paper's setting
+#   (`Profile.paper().refine`), the comparison the paper makes against EDGE.
+#
+# The cell prints both settings and the timesteps they run.
 
 # %%
+pipe = MotionRAGDiff.fit()                          # the course models (zoo cache)
+only = zoo.diffusion(retrieval=False)               # the diffusion-only baseline
+COURSE = pipe.profile.refine                        # Stage 2 in the table
+PAPER = profiles.Profile.paper().refine             # how the diffusion-only baseline samples
+T_TRAIN, STEPS = pipe.diffusion.cfg.n_train_steps, pipe.diffusion.cfg.sample_steps
+print("Stage 2 (course):       ", COURSE.options())
+print("   timesteps:", ddim_timesteps(T_TRAIN, COURSE.steps, COURSE.strength), "of T =", T_TRAIN)
+print("Diffusion only (paper): ", PAPER.options())
+print("   timesteps:", ddim_timesteps(T_TRAIN, STEPS, PAPER.strength))
+
+
 def method_rows(test_songs):
     """Generated rows of the methods, {name: list of (T, 24, 3) joints}, one per test song."""
-    from mrdlib.course import zoo
-    from mrdlib.course.pipeline import MotionRAGDiff
-    from mrdlib.diffusion.refine import refine
-
-    pipe = MotionRAGDiff.fit()                      # the course models (zoo cache)
-    only = zoo.diffusion(retrieval=False)           # the diffusion-only baseline
     out = {"Random walk": [], "Stage 1": [], "Stage 2": [], "Diffusion only": []}
     for i, s in enumerate(test_songs):
         g = pipe.generate(s.audio, s.sr, stage=2, seed=i)
@@ -347,7 +368,7 @@ def method_rows(test_songs):
         out["Stage 1"].append(g.motion_mg.joints())
         out["Stage 2"].append(g.motion.joints())
         out["Diffusion only"].append(refine(None, g.music_features, None, only, seed=i,
-                                            use_retrieval=False, smooth_frames=2.0).joints())
+                                            use_retrieval=False, **PAPER.options()).joints())
     return out
 
 
@@ -357,15 +378,45 @@ table = metrics.evaluate(rows, pool, music_beats=beats, fps=FPS,
 print(table.to_markdown())
 
 # %% [markdown]
-# How to read the method rows (the stored run; re-run and compare). Stage 1 beats the random walk
-# on BAS: the contrastive emissions pick clips whose beats fit the music. The random walk can
-# still score a *lower* FID_k: it samples clips uniformly, so its kinetic statistics resemble the
-# pool's, while retrieval concentrates on the clips that match (see Div_k). Stage 2, the course's
-# light SDEdit refinement with a minutes-trained tiny model, trails stage 1, so the paper's
-# "stage 2 improves on stage 1" is **not** reproduced at this budget; the retrieval-conditioned
-# model does beat the diffusion-only baseline on FID_k and PFC, the comparison the paper makes
-# against EDGE. Treat all of it as a lesson in reading the format, not as evidence about the paper.
-#
+# How to read the method rows. The comparisons below are written by the next cell from the
+# table's own numbers (a change under 1 % counts as tied), so they always match the table above.
+# With 16 dances and a minutes-trained tiny model, treat them as a lesson in reading the format,
+# not as evidence about the paper.
+
+# %%
+#: +1: higher is better; -1: lower is better (Div is "closer to the ground truth", left out).
+SENSE = {"FID_k": -1, "FID_g": -1, "BAS": +1, "PFC": -1}
+
+
+def verdict(col, new, ref, tol=0.01):
+    """'better', 'worse' or 'tied' for ``new`` against ``ref`` on metric ``col``."""
+    gain = SENSE[col] * (new - ref) / max(abs(ref), 1e-12)
+    return "better" if gain > tol else "worse" if gain < -tol else "tied"
+
+
+def versus(a, b, cols, get):
+    """'FID_k 37.27 against 20.89 (worse), ...': row ``a`` against row ``b``."""
+    return ", ".join(f"{c} {get(a, c):.{DIGITS[c]}f} against {get(b, c):.{DIGITS[c]}f} "
+                     f"({verdict(c, get(a, c), get(b, c))})" for c in cols)
+
+
+v = table.value
+s2_vs_s1 = [verdict(c, v("Stage 2", c), v("Stage 1", c)) for c in ("FID_k", "BAS", "PFC")]
+display(Markdown("\n".join([
+    f"- **Stage 1 against the random walk**: "
+    f"{versus('Stage 1', 'Random walk', ['BAS', 'FID_k'], v)}."
+    + (" The walk samples clips uniformly, so its kinetic statistics resemble the pool's, while "
+       "retrieval concentrates on the clips that match the music (compare Div_k)."
+       if verdict("FID_k", v("Stage 1", "FID_k"), v("Random walk", "FID_k")) == "worse" else ""),
+    f"- **Stage 2 against stage 1**: {versus('Stage 2', 'Stage 1', ['FID_k', 'BAS', 'PFC'], v)}."
+    f" The paper's \"stage 2 improves on stage 1\" holds here on {s2_vs_s1.count('better')} of "
+    "these 3 metrics.",
+    f"- **Stage 2 against diffusion only**: "
+    f"{versus('Stage 2', 'Diffusion only', ['FID_k', 'BAS', 'PFC'], v)}. These two rows differ "
+    "in two ways (retrieval, and SDEdit against sampling from noise); section 9 separates them.",
+])))
+
+# %% [markdown]
 # **Why is FID_g astronomically large for some rows?** Another property of the protocol: the
 # features are divided by the pool's standard deviation plus $10^{-10}$. A geometric test that
 # never fires on any ground-truth dance has $\sigma = 0$, so a generated set on which it fires even
@@ -412,6 +463,182 @@ plt.show()
 # %%
 d = table.to_dict()
 print({k: d[k] for k in ("columns", "protocol", "comparable", "bas_variant")})
+
+# %% [markdown]
+# ## 9. The condition ablation
+#
+# Stage 2 fuses four conditions (`mrdlib.diffusion.CONDITIONS`): the music features, the beat
+# features, the retrieved top-K candidates and the contrastive music embedding. Which of them does
+# the trained model actually use? The model was trained with each condition dropped to its
+# **learned null** $\varnothing_i$ independently (the condition dropout that classifier-free
+# guidance needs), so one condition can be taken away at inference:
+# `refine(..., nulled=("music",))` replaces it by its null in the *conditional* branch,
+#
+# $$\hat{x}_0 = \hat{x}_0(x_t, t, \varnothing) + w \big(\hat{x}_0(x_t, t, c_{-i}) -
+#   \hat{x}_0(x_t, t, \varnothing)\big), \qquad
+#   c_{-i} = c \text{ with condition } i \text{ replaced by } \varnothing_i ,$$
+#
+# and `pipe.generate(..., nulled=(c,))` passes it through. Nothing is retrained: it is the same
+# network with one input taken away. A condition **helps** if taking it away makes the dance
+# worse.
+#
+# First, live, on the 16 test songs at the course setting. Besides the table's metrics, the last
+# column is the mean joint distance of each row to the full output, in millimetres: how far
+# taking the condition away moves the dance at all.
+
+# %%
+def change_mm(seqs, ref):
+    """Mean joint distance (mm) between two lists of (T, J, 3) dances."""
+    return 1000 * float(np.mean([np.linalg.norm(a - b, axis=-1).mean() for a, b in zip(seqs, ref)]))
+
+
+CHANGE = "to full (mm)"
+ablated = {"full": rows["Stage 2"]}                   # the table's Stage 2: nothing nulled
+for c in CONDITIONS:
+    ablated[f"no {c}"] = [pipe.generate(s.audio, s.sr, stage=2, seed=i, nulled=(c,)).motion.joints()
+                          for i, s in enumerate(test)]
+live = metrics.evaluate(ablated, pool, music_beats=beats, fps=FPS, caption="Condition ablation, "
+                        "course setting, 16 test dances (tiny profile).")
+for name, seqs in ablated.items():
+    live.rows[name][CHANGE] = change_mm(seqs, ablated["full"])
+live.columns = metrics.COLUMNS + (CHANGE,)
+print(live.to_markdown())
+
+
+# %%
+def ablation_verdict(get, conditions, cols=("FID_k", "BAS", "PFC")):
+    """Markdown lines: for each condition, what taking it away does to ``cols`` (``get(row,
+    col)``), and the lists of conditions that help, hurt or are mixed."""
+    lines, groups = [], {"help": [], "hurt": [], "are mixed or have no clear effect": []}
+    for c in conditions:
+        says = [verdict(col, get(f"no {c}", col), get("full", col)) for col in cols]
+        helps, hurts = says.count("worse"), says.count("better")   # the dance without c is ...
+        group = ("help" if helps > hurts else "hurt" if hurts > helps
+                 else "are mixed or have no clear effect")
+        groups[group].append(f"**{c}**")
+        lines.append(f"- without **{c}**: " + ", ".join(
+            f"{col} {get('full', col):.{DIGITS[col]}f} → {get(f'no {c}', col):.{DIGITS[col]}f} "
+            f"({v_})"
+            for col, v_ in zip(cols, says))
+            + f"; the dance moves by {get(f'no {c}', CHANGE):.1f} mm.")
+    summary = "; ".join(f"conditions that {k}: {', '.join(v) if v else 'none'}"
+                        for k, v in groups.items())
+    return lines + [f"- A condition helps when taking it away worsens more of {', '.join(cols)} "
+                    f"than it improves. Here: {summary}."]
+
+
+display(Markdown("Live, course setting (taking a condition away and the metric got worse = "
+                 "the condition helps; a change under 1 % is tied):\n\n"
+                 + "\n".join(ablation_verdict(live.value, CONDITIONS))))
+
+# %% [markdown]
+# ### The benchmark: 32 held-out songs, both settings
+#
+# Sixteen songs give noisy numbers. The benchmark repeats the ablation on 32 held-out songs, at
+# the course setting and from noise (the paper's setting), and adds one row that *is* retrained:
+# **concat fusion**, a model whose condition tokens are concatenated with no pairwise attention
+# (`FusionConfig.layers = 0`), trained with the same recipe and budget. It was measured by
+# `python benchmarks/diffusion.py`, which writes `benchmarks/results/diffusion.json`; this cell
+# only reads the file (re-run the benchmark to refresh it, then rebuild the notebook).
+
+# %%
+with open(os.path.join("..", "benchmarks", "results", "diffusion.json")) as fh:
+    bench = json.load(fh)
+KEYS = {"FID_k": "fid_k", "FID_g": "fid_g", "Div_k": "div_k", "Div_g": "div_g", "BAS": "bas",
+        "PFC": "pfc"}
+SETTINGS = {"course": "course setting (SDEdit)", "from_noise": "from noise (paper's setting)"}
+ROW_NAMES = {"full": "full", "concat_fusion": "concat fusion",
+             **{f"no_{c}": f"no {c}" for c in CONDITIONS}}
+
+
+def bench_table(setting):
+    """The benchmark's ablation rows of one setting as an EvaluationTable (change in mm)."""
+    rows_ = {ROW_NAMES.get(r, r): {**{col: m[k] for col, k in KEYS.items()},
+                                   CHANGE: 1000 * m["change_m"]}
+             for r, m in bench["ablation"][setting].items()}
+    return metrics.EvaluationTable(rows_, columns=metrics.COLUMNS + (CHANGE,), caption=(
+        f"benchmarks/diffusion.py, {bench['n_test_songs']} held-out songs, {SETTINGS[setting]}: "
+        f"{bench[setting + '_setting']}."))
+
+
+bench_tables = {s: bench_table(s) for s in SETTINGS}
+for t_ in bench_tables.values():
+    print(t_.to_markdown(), end="\n\n")
+
+# %%
+ROW_COLOURS = dict(zip(["no music", "no beats", "no candidates", "no music_emb", "concat fusion"],
+                       ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]))
+PANELS = [("FID_k", "FID_k vs full (%, + = worse)"), ("BAS", "BAS vs full (%, + = worse)"),
+          ("PFC", "PFC vs full (%, + = worse)"), (CHANGE, "distance to full (mm)")]
+with plt.rc_context({"font.size": 11, "axes.titlesize": 12, "axes.labelsize": 11,
+                     "xtick.labelsize": 10, "ytick.labelsize": 10, "legend.fontsize": 11}):
+    fig, axes = plt.subplots(2, 4, figsize=(13, 6.6), dpi=120)
+    for r_, (setting, tab) in enumerate(bench_tables.items()):
+        for ax, (col, ylabel) in zip(axes[r_], PANELS):
+            names = list(ROW_COLOURS)
+            if col == CHANGE:
+                vals = [tab.value(n, col) for n in names]
+            else:          # signed so that a positive bar = worse without the condition
+                full = tab.value("full", col)
+                vals = [-SENSE[col] * 100 * (tab.value(n, col) - full) / abs(full) for n in names]
+            if col != CHANGE:
+                ax.axhspan(-1, 1, color="0.88", zorder=0)          # under 1 %: counted as tied
+            ax.bar(np.arange(len(names)), vals, color=[ROW_COLOURS[n] for n in names])
+            ax.axhline(0, color="k", lw=1.5)
+            ax.set_xticks([])
+            ax.set_ylabel(ylabel)
+            where = SETTINGS[setting].split(" (")[0]
+            ax.set_title(f"{col if col != CHANGE else 'distance'}: {where}")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in ROW_COLOURS.values()]
+    handles += [plt.Line2D([], [], color="k", lw=1.5), plt.Rectangle((0, 0), 1, 1, color="0.88")]
+    fig.legend(handles, list(ROW_COLOURS) + ["full (the reference, 0)", "within 1 % (tied)"],
+               loc="lower center", ncol=7, frameon=False, handlelength=1.5, columnspacing=1.2)
+    fig.suptitle("Condition ablation against the full model (32 songs). Metric panels: "
+                 "% change, positive = worse than full")
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    plt.show()
+
+
+# %%
+def retrieval_line():
+    """Stage 2 from noise against the diffusion-only baseline (both from noise, same budget)."""
+    b = bench
+    return ("- From noise, with retrieval against without (the diffusion-only baseline, same "
+            "recipe and budget): " + ", ".join(
+                f"{col} {b[f'{k}_stage2_from_noise']:.{DIGITS[col]}f} against "
+                f"{b[f'{k}_diffusion_only']:.{DIGITS[col]}f} "
+                f"({verdict(col, b[f'{k}_stage2_from_noise'], b[f'{k}_diffusion_only'])})"
+                for col, k in (("FID_k", "fid_k"), ("BAS", "bas"), ("PFC", "pfc"))) + ".")
+
+
+parts = []
+for setting, tab in bench_tables.items():
+    concat = [verdict(col, tab.value("full", col), tab.value("concat fusion", col))
+              for col in ("FID_k", "BAS", "PFC")]
+    title = SETTINGS[setting][0].upper() + SETTINGS[setting][1:]
+    parts += [f"**{title}** (benchmark, {bench['n_test_songs']} songs):",
+              "", *ablation_verdict(tab.value, CONDITIONS),
+              f"- Pairwise fusion against plain concatenation: the full model is better on "
+              f"{concat.count('better')}, worse on {concat.count('worse')} and tied on "
+              f"{concat.count('tied')} of FID_k, BAS and PFC.", ""]
+stage1_line = ("- Stage 1 against stage 2 from noise (benchmark): " + ", ".join(
+    f"{col} {bench[f'{k}_stage1']:.{DIGITS[col]}f} against "
+    f"{bench[f'{k}_stage2_from_noise']:.{DIGITS[col]}f} "
+    f"(stage 1 is {verdict(col, bench[f'{k}_stage1'], bench[f'{k}_stage2_from_noise'])})"
+    for col, k in (("FID_k", "fid_k"), ("BAS", "bas"), ("PFC", "pfc"))) + ".")
+display(Markdown("\n".join(parts + [retrieval_line(), stage1_line])))
+
+# %% [markdown]
+# > **Where this differs from the paper.** The paper's stage 2 samples every window **from pure
+# > noise**; the retrieval enters only as a condition. The course's stage 2 starts from
+# > `motion_mg` instead (SDEdit at a small $t_s$, a few deterministic DDIM steps, constant
+# > guidance: `Profile.tiny().refine`), the setting that measured best for the minutes-trained
+# > tiny model (`docs/STAGE2.md`); the benchmark's from-noise rows are the paper's setting with
+# > the same model, and the last line above compares them with stage 1.
+# > The paper's ablation compares **trained** variants; here each condition is **nulled at
+# > inference** in the one trained model, which measures how much that model relies on the
+# > condition, not what a model trained without it would learn. Only the concatenation row is a
+# > separately trained model.
 
 # %% [markdown]
 # ## Exercise
@@ -464,6 +691,9 @@ check_exercise()
 # - The default protocol keeps the public code's quirks (EE bug, 1/60 and 1/120 s) so our numbers
 #   mean what the papers' numbers mean; the corrected protocol is for teaching only.
 # - Small sets give large, noisy FIDs; compare methods within one table and one protocol.
+# - The condition ablation nulls one condition at inference (`nulled=(...)`) and scores the
+#   result; the benchmark (`benchmarks/diffusion.py`) repeats it on 32 songs at the course
+#   setting and from noise, with a retrained plain-concatenation fusion beside it.
 #
 # ## What's next
 #
@@ -483,4 +713,7 @@ check_exercise()
 #   Lodge++, 2025 (FineDance protocol, foot skating ratio).
 # - Müller, Röder, Clausen. *Efficient Content-Based Retrieval of Motion Capture Data*,
 #   SIGGRAPH 2005 (relational geometric features).
+# - Meng et al. *SDEdit: Guided Image Synthesis and Editing with Stochastic Differential
+#   Equations*, ICLR 2022 (the course's stage-2 setting); Ho, Salimans. *Classifier-Free Diffusion
+#   Guidance*, 2022 (the learned nulls the condition ablation uses).
 # - AIST++ dataset, Google LLC, CC BY 4.0, https://google.github.io/aistplusplus_dataset/

@@ -50,6 +50,7 @@ from mrdlib import audio, export, render
 from mrdlib.course.evaluation import evaluate_pipeline
 from mrdlib.course.pipeline import MotionRAGDiff, course_world
 from mrdlib.data import aistpp, synth
+from mrdlib.diffusion import ddim_timesteps
 from mrdlib.errors import ModelError
 from mrdlib.metrics import beat_align_score, joint_speed, music_beats, pfc
 from mrdlib.motion import Motion
@@ -68,16 +69,30 @@ FPS = 30
 # diffusion model (Sec. 3.3). The two models come from the zoo cache (trained deterministically
 # when missing); the graph is built here, in a few seconds. `save(folder)` / `load(folder)` keep
 # all three in one folder with a manifest of versions and checksums.
+#
+# How stage 2 runs at inference is part of the profile too (`pipe.profile.refine`); the cell
+# prints it next to the diffusion model's own defaults.
 
 # %%
 pipe = MotionRAGDiff.fit()
 cfg = pipe.diffusion.cfg
+ref = pipe.profile.refine                                # how generate() runs stage 2
+ts = ddim_timesteps(cfg.n_train_steps, ref.steps or cfg.sample_steps, ref.strength)
+w = cfg.guidance if ref.guidance is None else ref.guidance
 print(f"profile {pipe.profile.name}: graph of {len(pipe.graph)} clips of "
       f"{pipe.graph.bank.clip_len} frames; "
       f"contrastive embedding {pipe.graph.emb.shape[1]}-D")
 print(f"diffusion: windows of {cfg.window} frames ({cfg.window / FPS:.0f} s), "
-      f"{cfg.sample_steps} DDIM steps, "
-      f"guidance {cfg.guidance}, top-{cfg.fusion.n_candidates} candidates as a condition")
+      f"T = {cfg.n_train_steps} training steps, "
+      f"top-{cfg.fusion.n_candidates} candidates as a condition")
+start = ("from pure noise" if ref.strength >= 1 else
+         f"SDEdit from motion_mg noised to t_s = {ts[0]} of T = {cfg.n_train_steps}")
+print(f"stage 2 as run (profile.refine): {start}, {len(ts)} DDIM steps at t = {ts} "
+      f"(eta {cfg.eta if ref.eta is None else ref.eta}), guidance w = {w} "
+      f"({'at every step' if ref.guidance_start == w else f'ramped from {ref.guidance_start}'}), "
+      f"low-pass {ref.smooth_frames or 'none'}")
+print(f"the model's own defaults (used from noise, the paper's setting): {cfg.sample_steps} DDIM "
+      f"steps, guidance {cfg.guidance}")
 
 # %% [markdown]
 # One folder holds the whole system; `load` checks every checksum of the manifest before it
@@ -148,14 +163,30 @@ plt.show()
 # - stage 1: 35-D music features at 30 fps, windows, the contrastive embedding of each, a search
 #   on the graph (emission $1 - \cos$ plus transition costs), stitching with joint-angle
 #   smoothing: `motion_mg`, with the path and the top-k candidates in `stage1`;
-# - stage 2: windows of the music, overlapping by half, denoised together from pure noise with
-#   the half-overlap constraint (EDGE's long-form sampling), each conditioned on the music, its
+# - stage 2 refines `motion_mg` by **SDEdit** (Meng et al. 2022): windows of the dance,
+#   overlapping by half (EDGE's long-form windows), are noised to step $t_s$ of the model's $T$
+#   training steps and denoised by a few deterministic DDIM steps, with the half-overlap
+#   constraint after every step but the last. Each window is conditioned on the music, its
 #   beats, the contrastive music embedding and the encoded top-k candidates (pairwise fusion),
-#   with classifier-free guidance
-#   $\hat{x}_0 = w\, D(x_t, t, c) + (1 - w)\, D(x_t, t, \varnothing)$.
+#   with classifier-free guidance at every step,
+#   $\hat{x}_0 = \hat{x}_0(x_t, t, \varnothing) + w\,\big(\hat{x}_0(x_t, t, c) -
+#   \hat{x}_0(x_t, t, \varnothing)\big)$.
+#   The course setting is `pipe.profile.refine` (`mrdlib.profiles.COURSE_REFINE`): a small
+#   $t_s$, a few DDIM steps, the same $w$ at every step and no low-pass filter of the
+#   result; section 1 printed its values, and `docs/STAGE2.md` says how they were chosen.
 #
 # The dance has exactly $\lfloor 30 \cdot \text{duration} \rfloor$ frames. Sampling is
 # deterministic for a seed.
+#
+# > **Where this differs from the paper.** The paper samples every window of stage 2 **from pure
+# > noise** with its full-size model; the retrieval enters only as the candidate condition. The
+# > course starts from `motion_mg` instead (SDEdit at a small $t_s$), the setting that measured
+# > best for the minutes-trained tiny model (`docs/STAGE2.md`, `benchmarks/diffusion.py`). The
+# > paper's setting runs with the same model as
+# > `pipe.generate(music, sr, stage=2, **mrdlib.profiles.Profile.paper().refine.options())`;
+# > notebook 08 (section 9) scores both settings and the condition ablation, which nulls one
+# > condition at inference (`nulled=(...)`) instead of retraining a model without it (only the
+# > plain-concatenation fusion there is a retrained model).
 
 # %%
 gen = pipe.generate(song, SR, stage=2, seed=0)
@@ -284,9 +315,9 @@ for name, m in rows.items():
 # format of the paper's Table 1 (Bailando protocol: FID and Div of kinetic and geometric
 # features, BAS, PFC). Here the first 4 test dances, to keep the notebook short; `mrd demo`
 # scores all of them. With so few sequences FID is noisy: read the ordering, not the decimals.
-# Where stage 2 lands depends on how long its diffusion model trained: the tiny profile trains
-# it for minutes on a CPU, far from the paper's budget, so it may well trail stage 1 here; the
-# `paper` profile on real data is the setting of the paper's claims.
+# Stage 2 here is the course setting, a light SDEdit refinement of stage 1 by a model trained for
+# minutes on a CPU; the paper's claims are about its full-size model, sampled from noise, on real
+# data (the `paper` profile).
 
 # %%
 world = course_world(pipe.profile)
@@ -357,8 +388,9 @@ check_exercise(tempo_change_time)
 # - `MotionRAGDiff` is three artefacts: the contrastive model, the pruned motion graph with clip
 #   embeddings, and the diffusion model; `generate` works for music of any length and keeps stage
 #   1's `motion_mg`, path and candidates.
-# - Stage 1 gives a dance made of real clips that follows the music's structure; stage 2 redraws
-#   it window by window, conditioned on music, beats, the music embedding and the retrieved
+# - Stage 1 gives a dance made of real clips that follows the music's structure; stage 2 refines
+#   it window by window (in the course: SDEdit from `motion_mg` at a small $t_s$, a few DDIM
+#   steps with guidance), conditioned on music, beats, the music embedding and the retrieved
 #   candidates, with the half-overlap constraint joining the windows.
 # - The exports are ordinary files: BVH for animation tools, AIST++ pickles for the field's
 #   evaluation code.
@@ -381,3 +413,6 @@ check_exercise(tempo_change_time)
 # - Siyao et al., *Bailando*, CVPR 2022 (BAS, FID_k, FID_g).
 # - Li et al., *AI Choreographer* (AIST++), ICCV 2021.
 # - Meredith, Maddock, *Motion capture file formats explained* (BVH), 2001.
+# - Meng et al., *SDEdit: Guided Image Synthesis and Editing with Stochastic Differential
+#   Equations*, ICLR 2022 (the course's stage-2 start); Ho, Salimans, *Classifier-Free Diffusion
+#   Guidance*, 2022; Song, Meng, Ermon, *Denoising Diffusion Implicit Models*, ICLR 2021.
