@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import profiles
 from ..errors import DataError, ModelError
-from ..motion import MODEL_FPS, Motion
+from ..motion import Motion
 from .zoo import course_world, database_fingerprint  # noqa: F401  (public here too)
 
 CONTRASTIVE_DIR = "contrastive"
@@ -68,7 +68,7 @@ class MotionRAGDiff:
         (a name or a ``Profile``, resolved here once) and build + prune the motion graph
         (``profile.graph``, or ``graph_config``) from ``dataset`` (a SynthDataset, a list of
         Motion or of items with ``.motion``; default: the training split of the course world)."""
-        from ..graph.stage1 import Embedder, _motions_of, build_graph
+        from ..graph.stage1 import Embedder, build_graph
         from . import zoo
         prof = profiles.resolve(profile)
         cm = zoo.contrastive(prof, progress=progress)
@@ -76,15 +76,10 @@ class MotionRAGDiff:
             graph, fingerprint = zoo.course_graph(prof, contrastive_model=cm, config=graph_config,
                                                   progress=progress)
         else:
-            motions, names = _motions_of(dataset)
-            if not motions:
-                raise DataError("fit: expected a database with at least one motion, found none")
-            # the graph keeps take names (no edges into overlapping windows of the same take)
-            motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
-                         .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
-            graph = build_graph(motions30, Embedder.from_contrastive(cm),
+            motions = zoo.graph_database(dataset)
+            graph = build_graph(motions, Embedder.from_contrastive(cm),
                                 config=graph_config or prof.graph)
-            fingerprint = database_fingerprint(motions30)
+            fingerprint = database_fingerprint(motions)
         dm = zoo.diffusion(prof, progress=progress, contrastive_model=cm)
         return cls(cm, graph, dm, prof, fingerprint)
 

@@ -248,6 +248,20 @@ def course_world(profile=None):
     return make_dataset(world.n_songs, world.seconds, world.seed)
 
 
+def graph_database(dataset) -> list:
+    """The motions a graph is built from (a SynthDataset, a list of Motion or of items with
+    ``.motion``), at 30 fps, each named after its take (no edges into overlapping windows of the
+    same take); DataError when there are none."""
+    from ..errors import DataError
+    from ..graph.stage1 import _motions_of
+    from ..motion import MODEL_FPS
+    motions, names = _motions_of(dataset)
+    if not motions:
+        raise DataError("fit: expected a database with at least one motion, found none")
+    return [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS)).copy(meta={**m.meta, "name": n})
+            for m, n in zip(motions, names)]
+
+
 def database_fingerprint(motions) -> str:
     """Fingerprint of a motion database (the rotations of every take, float32)."""
     import numpy as np
@@ -285,8 +299,7 @@ def course_graph(profile=None, *, contrastive_model=None, config=None,
     and cached (building it needs the whole synthetic world: seconds on every run otherwise).
     The key covers the world, the graph config, the contrastive model and the source of
     ``graph/`` and of the data."""
-    from ..graph.stage1 import Embedder, _motions_of, build_graph
-    from ..motion import MODEL_FPS
+    from ..graph.stage1 import Embedder, build_graph
 
     prof = profiles.resolve(profile)
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
@@ -297,11 +310,9 @@ def course_graph(profile=None, *, contrastive_model=None, config=None,
                     contrastive=cm_key, src=source_fingerprint("graph", *DATA_SOURCES))
 
     def build():
-        motions, names = _motions_of(course_world(prof).split("train"))
-        motions30 = [(m if m.fps == MODEL_FPS else m.resample(MODEL_FPS))
-                     .copy(meta={**m.meta, "name": n}) for m, n in zip(motions, names)]
-        graph = build_graph(motions30, Embedder.from_contrastive(cm), config=config)
-        return _CachedGraph(graph, database_fingerprint(motions30)), {"profile": prof.name}
+        motions = graph_database(course_world(prof).split("train"))
+        graph = build_graph(motions, Embedder.from_contrastive(cm), config=config)
+        return _CachedGraph(graph, database_fingerprint(motions)), {"profile": prof.name}
 
     entry = cached_model("graph", prof.name, key, build, _CachedGraph.load, progress)
     return entry.graph, entry.fingerprint

@@ -139,7 +139,7 @@ class DiffusionModel(nn.Module):
         if T != self.cfg.window:                   # another length: the same spectrum, resampled
             f_have = torch.linspace(0, 1, psd.shape[0], device=psd.device)
             f_want = torch.linspace(0, 1, T + 1, device=psd.device)
-            psd = torch.stack([_interp(f_want, f_have, psd[:, j]) for j in range(psd.shape[1])], 1)
+            psd = _interp(f_want, f_have, psd)
         gain = abar.sqrt() * psd / (abar * psd + (1 - abar))                  # (B, T + 1, D)
         y = torch.fft.rfft(_mirror(x_t - abar.sqrt() * self.motion_mean), dim=1)
         return self.motion_mean + torch.fft.irfft(gain * y, n=2 * T, dim=1)[:, :T]
@@ -222,9 +222,10 @@ def _mirror(x: torch.Tensor) -> torch.Tensor:
 
 
 def _interp(x: torch.Tensor, xp: torch.Tensor, fp: torch.Tensor) -> torch.Tensor:
-    """Linear interpolation of fp(xp) at x (1-D, xp increasing), like ``numpy.interp``."""
+    """Linear interpolation of the columns of fp (len(xp), D) at x (xp increasing), like
+    ``numpy.interp`` per column -> (len(x), D)."""
     i = torch.searchsorted(xp, x).clamp(1, len(xp) - 1)
-    w = (x - xp[i - 1]) / (xp[i] - xp[i - 1])
+    w = ((x - xp[i - 1]) / (xp[i] - xp[i - 1]))[:, None]
     return fp[i - 1] + w * (fp[i] - fp[i - 1])
 
 
