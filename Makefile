@@ -40,14 +40,30 @@ $(STAMP): pyproject.toml
 	$(BIN)/python tools/warmup_librosa.py
 	touch $(STAMP)
 
-# Headless GL (EGL through Mesa llvmpipe), OSMesa as the second choice.
+# Headless GL (EGL through Mesa llvmpipe), OSMesa as the second choice; FluidSynth and a General
+# MIDI soundfont to render the held-out GM music set (mrdlib.data.gm_music; its tests skip without).
+GL_PKGS := libegl1 libgl1-mesa-dri libosmesa6
+SYNTH_PKGS := fluidsynth timgm6mb-soundfont
+SF2_DIR ?= /usr/share/sounds/sf2
 system-deps:
-	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ldconfig -p | grep -q 'libOSMesa'; then \
+	@gl=; synth=; \
+	if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ldconfig -p | grep -q 'libOSMesa'; then gl="$(GL_PKGS)"; fi; \
+	if ! command -v fluidsynth >/dev/null 2>&1 || ! { [ -f "$${MRD_SOUNDFONT:-/nonexistent}" ] \
+	    || [ -f $(SF2_DIR)/TimGM6mb.sf2 ] || [ -f $(SF2_DIR)/FluidR3_GM.sf2 ] \
+	    || [ -f $(SF2_DIR)/default-GM.sf2 ]; }; then synth="$(SYNTH_PKGS)"; fi; \
+	if [ -n "$$gl$$synth" ]; then \
 	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
-	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-	      libegl1 libgl1-mesa-dri libosmesa6 >/dev/null) \
-	    || echo "warning: could not install GL libraries; rendering falls back to matplotlib"; \
-	  else echo "note: install libegl1 libgl1-mesa-dri libosmesa6 for GL rendering"; fi; \
+	    apt-get update -qq || echo "warning: apt-get update failed; trying the cached package lists"; \
+	    if [ -n "$$gl" ]; then DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      --no-install-recommends $$gl >/dev/null \
+	      || echo "warning: could not install GL libraries; rendering falls back to matplotlib"; fi; \
+	    if [ -n "$$synth" ]; then DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      --no-install-recommends $$synth >/dev/null \
+	      || echo "warning: could not install $$synth; the GM music set cannot be rendered"; fi; \
+	  else \
+	    [ -z "$$gl" ] || echo "note: install $$gl for GL rendering"; \
+	    [ -z "$$synth" ] || echo "note: install $$synth to render the GM music set"; \
+	  fi; \
 	fi
 
 notebooks: $(STAMP)

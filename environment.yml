@@ -18,6 +18,8 @@ dependencies:
   - accelerate>=0.30
   - imageio>=2.34
   - imageio-ffmpeg>=0.5
+  - pretty_midi>=0.2.10
+  - mir_eval>=0.7
   - trimesh>=4.0
   - jupyterlab>=4.0
   - ipywidgets>=8.1

@@ -7,8 +7,9 @@ beats; like EDGE, its baseline features are 35 numbers per frame at the motion's
 
 (the last two one-hot), computed with librosa at ``FEATURE_SR = 30 * 512 = 15360`` Hz and hop 512
 so that one STFT hop is exactly one motion frame (the settings of EDGE's ``baseline_features.py``;
-the code here is our own). Beats come from librosa's dynamic-programming beat tracker (Ellis 2007)
-run on the onset envelope with tightness 100.
+the code here is our own). Beats come from the dynamic-programming beat tracker (Ellis 2007) of
+``mrdlib.beats``, run on the onset envelope with tightness 100: librosa's ``beat_track``, frame
+for frame, with one tempo per song; ``beat_track(..., tracker="dynamic")`` follows tempo changes.
 
 Glossary: ``N`` audio samples, ``T`` frames at 30 fps, ``B`` beats. Times are in seconds.
 
@@ -28,6 +29,9 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from . import beats as beat_tracking
+from .beats import START_BPM  # noqa: F401 (the tracker's tempo prior, re-exported)
+from .beats import TIGHTNESS as BEAT_TIGHTNESS
 from .errors import AudioError, MrdError, TruncatedAudioWarning
 
 FEATURE_FPS = 30                      #: frames per second of every music feature (= motion fps)
@@ -38,8 +42,6 @@ N_MFCC = 20
 N_CHROMA = 12
 CENS_BINS = 3 * N_CHROMA              #: CQT bins per octave under chroma_cens (librosa default)
 TUNING_EXCERPT_S, TUNING_EXCERPTS = 10.0, 6   #: tuning of long songs from 6 excerpts of 10 s
-BEAT_TIGHTNESS = 100.0                #: librosa beat_track tightness used by EDGE
-START_BPM = 120.0                     #: the beat tracker's tempo prior (librosa's default)
 MIN_DURATION_S = 0.5                  #: shorter audio cannot hold a beat; refused by load_audio
 SILENCE_PEAK = 1e-4                   #: peak |amplitude| below this (-80 dBFS) counts as silent
 MAX_PEAK = 1e6                        #: peak |amplitude| above this is not audio (float PCM is +-1)
@@ -356,28 +358,30 @@ def _estimate_tuning(y: np.ndarray) -> float:
     return float(librosa.estimate_tuning(y=y, sr=FEATURE_SR, bins_per_octave=CENS_BINS))
 
 
-def _beat_frames(env: np.ndarray, *, start_bpm: float,
-                 tightness: float) -> tuple[np.ndarray, float]:
-    """Dynamic-programming beat tracking (Ellis 2007) on the envelope -> (frames (B,), bpm)."""
-    import librosa
-    tempo, frames = librosa.beat.beat_track(onset_envelope=env, sr=FEATURE_SR, hop_length=HOP,
-                                            start_bpm=start_bpm, tightness=tightness,
-                                            units="frames")
-    return np.asarray(frames, dtype=np.int64), float(np.atleast_1d(tempo)[0])
+def _beat_frames(env: np.ndarray, *, start_bpm: float, tightness: float,
+                 tracker: str = "fixed") -> tuple[np.ndarray, np.ndarray]:
+    """Dynamic-programming beat tracking (Ellis 2007) on the 30 fps envelope ->
+    ``(frames (B,), tempo (1,) or (T,) BPM)``."""
+    return beat_tracking.beat_frames(env, FEATURE_FPS, start_bpm=start_bpm, tightness=tightness,
+                                     tracker=tracker)
 
 
 def beat_track(audio, sr: int, *, start_bpm: float = START_BPM,
-               tightness: float = BEAT_TIGHTNESS) -> tuple[np.ndarray, float]:
+               tightness: float = BEAT_TIGHTNESS, tracker: str = "fixed"
+               ) -> tuple[np.ndarray, float]:
     """Musical beats: ``(beat_times_s (B,) float64, tempo_bpm float)``.
 
-    librosa's beat tracker on the 30 fps onset envelope (the same envelope and settings as the
+    The beat tracker on the 30 fps onset envelope (the same envelope and settings as the
     ``beats`` column of ``music_features``), so beat times lie on the 30 fps frame grid.
+    ``tracker``: ``"fixed"`` (one tempo per song, librosa's ``beat_track``) or ``"dynamic"``
+    (a local tempo per frame; see ``mrdlib.beats``). The tempo returned is the beats' own
+    least-squares period (``_tempo_from_beats``).
     """
     y, n_frames = _prepare(audio, sr)
     frames, tempo = _beat_frames(_onset_envelope(y, n_frames), start_bpm=start_bpm,
-                                 tightness=tightness)
+                                 tightness=tightness, tracker=tracker)
     times = frames.astype(np.float64) / FEATURE_FPS
-    return times, _tempo_from_beats(times, fallback_bpm=tempo)
+    return times, _tempo_from_beats(times, fallback_bpm=float(np.median(tempo)))
 
 
 def _tempo_from_beats(beat_times_s: np.ndarray, fallback_bpm: float) -> float:

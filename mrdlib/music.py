@@ -5,6 +5,8 @@
       .audio (N,) float32 mono at .sr Hz          the soundtrack (video) and the 16 kHz encoder
       .features (T, 35) at 30 fps                 EDGE's features (stage 1, stage 2, metrics)
       .beat_times (B,) seconds                    the features' beat column
+      .dance_beats(tracker) (B,) seconds          beats to dance on ("dynamic": tempo may change)
+      .tempo(tracker) (1,) or (T,) BPM            the tempo behind them
       .audio_at(rate)                             the samples at another rate (resampled, cached)
 
 Stage 1, stage 2, the metrics and the video writer take this value instead of a path, so a song
@@ -35,7 +37,8 @@ class Music:
     sr: int
     features: np.ndarray
     source: str = "audio array"
-    _resampled: dict = field(default_factory=dict, repr=False, compare=False)
+    # audio at other rates, tracked beats: computed once
+    _derived: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def load(cls, music, sr: int | None = None) -> "Music":
@@ -90,6 +93,32 @@ class Music:
         """(B,) beat times in seconds: the frames of the features' one-hot beat column."""
         return np.flatnonzero(self.features[:, _audio.BEAT_COLUMN] > 0.5) / _audio.FEATURE_FPS
 
+    def _tracked(self, tracker: str) -> tuple[np.ndarray, np.ndarray]:
+        key = ("beats", tracker)
+        if key not in self._derived:
+            from . import beats
+            env = self.features[:, 0]
+            if tracker == "fixed":                       # the features' own beat column
+                frames = np.flatnonzero(self.features[:, _audio.BEAT_COLUMN] > 0.5)
+                tempo = beats.estimate_tempo(env, _audio.FEATURE_FPS) if env.any() \
+                    else np.zeros(1)
+            else:
+                frames, tempo = beats.beat_frames(env, _audio.FEATURE_FPS, tracker=tracker)
+            times = np.maximum(frames / _audio.FEATURE_FPS - beats.TRACKER_LAG_S, 0.0)
+            self._derived[key] = (times, tempo)
+        return self._derived[key]
+
+    def dance_beats(self, tracker: str = "dynamic") -> np.ndarray:
+        """(B,) beat times in seconds from the onset envelope (column 0 of the features):
+        ``"dynamic"`` a local tempo per frame (follows tempo changes), ``"fixed"`` the features'
+        beat column (one tempo per song); both moved earlier by ``beats.TRACKER_LAG_S``, the
+        tracker's measured lag behind the true beats. Cached."""
+        return self._tracked(tracker)[0]
+
+    def tempo(self, tracker: str = "dynamic") -> np.ndarray:
+        """The tempo behind ``dance_beats(tracker)``: (1,) or (T,) BPM. Cached."""
+        return self._tracked(tracker)[1]
+
     def audio_at(self, rate: int) -> np.ndarray:
         """(N',) the samples at ``rate`` Hz (resampled once, then cached)."""
         if not self.has_audio:
@@ -97,9 +126,9 @@ class Music:
                             f"given (pass the music file or samples with their sr)")
         if rate == self.sr:
             return self.audio
-        if rate not in self._resampled:
-            self._resampled[rate] = _audio.load_audio(self.audio, rate, source_sr=self.sr)
-        return self._resampled[rate]
+        if rate not in self._derived:
+            self._derived[rate] = _audio.load_audio(self.audio, rate, source_sr=self.sr)
+        return self._derived[rate]
 
     def __len__(self) -> int:
         return self.n_frames

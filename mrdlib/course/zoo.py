@@ -108,8 +108,8 @@ def cached_model(kind: str, profile: str, key: str, train: Callable[[], tuple], 
 # ------------------------------------------------------------------------------------------------
 
 #: Source files whose code decides the synthetic data and its windows.
-DATA_SOURCES = ("data/synth*.py", "data/windows.py", "audio.py", "motion.py", "skeleton.py",
-                "rotations.py")
+DATA_SOURCES = ("data/synth*.py", "data/windows.py", "audio.py", "beats.py", "motion.py",
+                "skeleton.py", "rotations.py")
 
 
 @dataclass(frozen=True)

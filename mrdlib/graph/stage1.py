@@ -37,6 +37,7 @@ from ..windows import tiling_bounds
 from .bank import ClipBank, l2_normalise, resample_frames
 from .edges import GraphConfig
 from .motion_graph import MotionGraph
+from .retiming import RetimeConfig, Retiming, beat_retime
 from .search import beam_search, emission_matrix, top_k_candidates, transition_costs, viterbi
 from .smoothing import SmoothingConfig, StitchResult, stitch
 
@@ -139,6 +140,31 @@ def motion_speed(vectors: np.ndarray) -> np.ndarray:
     return np.concatenate([sp, sp[:, -1:]], axis=1)
 
 
+ENERGY_SPREAD_FLOOR = 0.25    #: log units: a song steadier than this is not stretched to fit
+
+
+def _standardised(x: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    return (x - x.mean()) / max(float(x.std()), floor, 1e-8)
+
+
+def clip_energy(graph: MotionGraph) -> np.ndarray:
+    """(n,) log mean joint speed (m/s) of every graph clip; computed once per graph object."""
+    cached = getattr(graph, "_clip_energy", None)
+    if cached is None:
+        v = graph.bank.clip_vectors(graph.nodes)                          # (n, L, 151)
+        cached = np.log(motion_speed(v).mean(axis=1) * MODEL_FPS + 1e-3)
+        object.__setattr__(graph, "_clip_energy", cached)
+    return cached
+
+
+def energy_cost(window_features: np.ndarray, graph: MotionGraph) -> np.ndarray:
+    """(W, n) squared difference of standardised music and motion energy (see Stage1Config)."""
+    music = np.log(np.maximum(window_features[:, :, 0], 0).mean(axis=1) + 1e-3)   # (W,)
+    zm = _standardised(music, ENERGY_SPREAD_FLOOR)
+    zc = _standardised(clip_energy(graph))
+    return (zm[:, None] - zc[None, :]) ** 2
+
+
 def beat_embedder(window: int, sigma_s: float = 1 / 12) -> Embedder:
     """An untrained rhythm baseline: music -> its beat train (one-hot beats, blurred by a Gaussian
     of ``sigma_s``), motion -> minus its smoothed joint speed (kinematic beats are speed minima);
@@ -222,6 +248,14 @@ class Stage1Config:
     search: "viterbi" (exact) or "beam" (TANGO's repetition penalty). penalty: per synthetic edge
     (TANGO: 0.1); continuity_weight: times the edge's continuity cost; beam_width (TANGO ~16);
     repetition: the penalty's factor (0.1 exp(visits)); top_k: candidates per window for stage 2.
+    energy_weight: adds ``energy_weight * (z_music - z_clip)^2`` to every emission: the window's
+    music energy (log mean onset strength, standardised over the song, spread floored at
+    ``ENERGY_SPREAD_FLOOR``) against the clip's motion energy (log mean joint speed, standardised
+    over the graph), so loud passages retrieve lively clips and quiet ones calm clips (ours; 0 =
+    the paper's emission).
+    retime: warp the stitched dance so its kinematic beats land on the music's beats
+    (``retiming.RetimeConfig``; None = as retrieved, the paper's stage 1), on the beats of
+    ``beat_tracker`` ("dynamic": a local tempo per frame, "fixed": the features' beat column).
     """
 
     search: str = "viterbi"
@@ -231,15 +265,21 @@ class Stage1Config:
     repetition: float = 0.1
     top_k: int = 4
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
+    energy_weight: float = 0.0
+    retime: RetimeConfig | None = None
+    beat_tracker: str = "dynamic"
 
     def __post_init__(self):
         if self.search not in ("viterbi", "beam"):
             raise MrdError(f"Stage1Config.search: expected 'viterbi' or 'beam', "
                            f"found {self.search!r}")
+        if self.beat_tracker not in ("fixed", "dynamic"):
+            raise MrdError(f"Stage1Config.beat_tracker: expected 'fixed' or 'dynamic', "
+                           f"found {self.beat_tracker!r}")
 
     @classmethod
     def tiny(cls) -> "Stage1Config":
-        return cls()
+        return cls(retime=RetimeConfig())
 
     @classmethod
     def paper(cls) -> "Stage1Config":
@@ -262,6 +302,7 @@ class Stage1Result:
     cost: float
     stitch: StitchResult
     method: str
+    retiming: Retiming | None = None
 
     def candidate_motion(self, graph: MotionGraph, k: int | None = None) -> np.ndarray:
         """(T, K, 151) float32: for every music frame, the EDGE vectors of the first ``k``
@@ -283,6 +324,12 @@ class Stage1Result:
             for j, c in enumerate(row):
                 r, root = retime(graph.bank.clip_motion(int(c)), int(e - s), cut)
                 out[s:e, j] = Motion(r, root, MODEL_FPS).to_vector()
+        if self.retiming is not None:          # the candidates follow motion_mg's time warp
+            f = self.retiming.source_frames
+            i0 = np.floor(f).astype(np.int64)
+            i1 = np.minimum(i0 + 1, T - 1)
+            w = (f - i0).astype(np.float32)[:, None, None]
+            out = out[i0] * (1 - w) + out[i1] * w
         return out
 
 
@@ -349,6 +396,8 @@ def stage1(music, graph, model_or_embedder, *, sr: int | None = None,
     windows = music_windows(feats, graph.bank.clip_len, embed_len=emb.window,
                             beats_per_window=bpw, audio=audio, sr=AUDIO_SR_MODEL)
     emission = emission_matrix(emb.music(windows), graph.emb)                  # (W, n)
+    if config.energy_weight:
+        emission = emission + config.energy_weight * energy_cost(windows.features, graph)
     trans = transition_costs(graph.edges, config.penalty, config.continuity_weight)
     if config.search == "viterbi":
         res = viterbi(emission, graph.edges, trans)
@@ -358,8 +407,12 @@ def stage1(music, graph, model_or_embedder, *, sr: int | None = None,
     st = assemble(graph, res.path, windows.bounds, config.smoothing)
     if len(st.motion) != len(feats):      # internal invariant: windows tile the music exactly
         raise AssertionError(f"stage1 produced {len(st.motion)} frames for {len(feats)}")
-    return Stage1Result(st.motion, res.path, graph.nodes[res.path], cand, graph.nodes[cand],
-                        windows.bounds, emission, res.cost, st, res.method)
+    motion_mg, retiming = st.motion, None
+    if config.retime is not None:
+        motion_mg, retiming = beat_retime(st.motion, music.dance_beats(config.beat_tracker),
+                                          config.retime)
+    return Stage1Result(motion_mg, res.path, graph.nodes[res.path], cand, graph.nodes[cand],
+                        windows.bounds, emission, res.cost, st, res.method, retiming)
 
 
 def candidate_motion(result: Stage1Result, graph: MotionGraph, k: int | None = None) -> np.ndarray:

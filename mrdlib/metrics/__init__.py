@@ -5,6 +5,10 @@
 - ``quality_metrics``: FID_k, FID_g, Div_k, Div_g of a generated set against a ground-truth pool.
 - ``beat_align_score``: BAS (Bailando's direction; FACT's and LODGE's variants by name).
 - ``pfc``: EDGE's physical foot contact score; ``foot_skating_ratio``: LODGE's.
+- Following the music and keeping the feet planted (not in the published tables):
+  ``beat_alignment_report`` / ``bas_shift_control`` (BAS against the same dance shifted against
+  the music), ``energy_correlation`` / ``energy_curves`` (per-second motion vs music energy),
+  ``planted_foot_speed`` (feet sliding while on the floor), ``below_floor_fraction``.
 - ``evaluate``: a table in the paper's format (markdown / JSON); ``PUBLISHED_AISTPP`` and
   ``PUBLISHED_FINEDANCE`` hold the published numbers.
 
@@ -14,11 +18,17 @@ Shapes: ``T`` frames, ``J`` joints (24 SMPL or 22 FineDance), metres, y-up; floa
 """
 from .beats import (
     BAS_VARIANTS,
+    BeatAlignment,
+    bas_shift_control,
     beat_align_score,
+    beat_alignment_report,
+    energy_correlation,
+    energy_curves,
     joint_speed,
     mean_beat_align_score,
     motion_beats,
     music_beats,
+    shift_offsets,
 )
 from .cache import DEFAULT_CACHE, FeatureCache
 from .evaluate import COLUMNS, PUBLISHED_AISTPP, PUBLISHED_FINEDANCE, EvaluationTable, evaluate
@@ -26,7 +36,7 @@ from .fid import diversity, feature_matrix, fid, normalise, quality_metrics
 from .geometric import FEATURES as GEOMETRIC_FEATURES
 from .geometric import geometric_features, geometric_tests
 from .kinetic import kinetic_features
-from .physics import foot_skating_ratio, pfc
+from .physics import below_floor_fraction, foot_skating_ratio, pfc, planted_foot_speed
 from .protocols import PROTOCOLS, FeatureProtocol, MetricWarning, get_protocol, zero_start
 
 __all__ = [
@@ -36,4 +46,6 @@ __all__ = [
     "BAS_VARIANTS", "pfc", "foot_skating_ratio", "evaluate", "EvaluationTable", "COLUMNS",
     "PUBLISHED_AISTPP", "PUBLISHED_FINEDANCE", "FeatureCache", "DEFAULT_CACHE", "PROTOCOLS",
     "FeatureProtocol", "MetricWarning", "get_protocol", "zero_start",
+    "bas_shift_control", "beat_alignment_report", "BeatAlignment", "shift_offsets",
+    "energy_correlation", "energy_curves", "planted_foot_speed", "below_floor_fraction",
 ]

@@ -22,9 +22,16 @@ Decided edge cases: no motion beats (a motionless or too short sequence) or no m
 the motion give 0.0 with a ``MetricWarning`` instead of a division by zero. 0 frames are refused
 (``DataError``); under 4 frames there is no speed minimum, so they take that 0.0. ``fps`` must be a
 positive finite number and music beats finite numbers (checked once per call, O(1) + one isfinite).
+
+Does a dance follow *this* music? BAS alone cannot say (a dance full of motion beats scores well
+against any music), so ``bas_shift_control`` scores the same dance circularly shifted against the
+music, the chance level of its own beat density, and ``beat_alignment_report`` puts the two side by
+side (a z-score). ``energy_correlation`` asks the slower question: does the dance move more when
+the music is louder or busier (per-second energies, Pearson correlation)?
 """
 from __future__ import annotations
 
+import numbers
 import warnings
 from dataclasses import dataclass
 
@@ -32,7 +39,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import argrelextrema
 
-from ..errors import DataError, check_positive, describe
+from ..errors import DataError, check_positive, describe, real_array
 from .protocols import MetricWarning, as_joints
 
 
@@ -133,13 +140,7 @@ def beat_align_score(joints, music_beats_s, fps: float, variant: str = "bailando
     check_positive("beat_align_score fps", fps, _FPS)
     v = get_variant(variant)
     P = as_joints(joints, "joints")
-    beats = np.asarray(music_beats_s)
-    if beats.dtype.kind not in "iuf":
-        raise DataError("music_beats_s: expected beat times in seconds (real numbers), "
-                        f"found {describe(music_beats_s)}")
-    beats = np.asarray(beats, dtype=np.float64).reshape(-1)
-    if not np.isfinite(beats).all():
-        raise DataError("music_beats_s: expected finite beat times in seconds, found NaN/inf")
+    beats = _beat_times(music_beats_s)
     beats = beats[(beats >= 0) & (beats < (len(P) - 1) / fps)]
     d = motion_beats(P, fps, v)
     if len(d) == 0:
@@ -182,8 +183,227 @@ def mean_beat_align_score(sequences, music_beats_list, fps: float,
 _FPS = "a positive, finite frame rate"
 
 
+def _beat_times(music_beats_s) -> np.ndarray:
+    """Music beat times as a float64 (B,) array; DataError naming ``music_beats_s`` unless they
+    are finite real numbers."""
+    beats = np.asarray(music_beats_s)
+    if beats.dtype.kind not in "iuf":
+        raise DataError("music_beats_s: expected beat times in seconds (real numbers), "
+                        f"found {describe(music_beats_s)}")
+    beats = np.asarray(beats, dtype=np.float64).reshape(-1)
+    if not np.isfinite(beats).all():
+        raise DataError("music_beats_s: expected finite beat times in seconds, found NaN/inf")
+    return beats
+
+
 def _check_seconds(name: str, value) -> None:
     """A duration in seconds >= 0 (0 = off), O(1)."""
     if isinstance(value, (int, float, np.integer, np.floating)) and value == 0:
         return
     check_positive(name, value, "a non-negative, finite number of seconds")
+
+
+# ---- does the dance follow this music? ------------------------------------------------------
+#: ``BeatAlignment.follows_beats``: BAS must beat the shifted dance by more than this many stds.
+FOLLOWS_Z = 3.0
+#: Relative spread (max - min over max |x|) under which an energy curve counts as constant.
+CONSTANT_REL = 1e-9
+
+
+def shift_offsets(duration_s: float, n_shifts: int = 20, *, seed: int = 0,
+                  min_shift_s: float = 1.0) -> np.ndarray:
+    """The shift control's offsets in seconds, (n_shifts,) sorted: drawn uniformly from
+    ``[min_shift_s, duration_s - min_shift_s]`` by ``np.random.default_rng(seed)``, so they are
+    deterministic, never 0 and at least ``min_shift_s`` from 0 and from the end (a circular shift
+    by s is one by s - duration_s). Drawn rather than evenly spaced so that no spacing can alias
+    with the beat period. duration_s >= 2 * min_shift_s > 0; n_shifts >= 1; seed an integer."""
+    _check_count("shift_offsets n_shifts", n_shifts)
+    if not isinstance(seed, numbers.Integral) or isinstance(seed, (bool, np.bool_)):
+        raise DataError(f"seed: expected an integer (the offsets must be reproducible), "
+                        f"found {describe(seed)}")
+    check_positive("shift_offsets min_shift_s", min_shift_s, "a positive, finite number of seconds")
+    check_positive("shift_offsets duration_s", duration_s, "a positive, finite number of seconds")
+    if duration_s < 2 * min_shift_s:
+        raise DataError(f"duration_s: expected at least 2 * min_shift_s = {2 * min_shift_s:g} s, "
+                        f"found {duration_s:g} s")
+    rng = np.random.default_rng(int(seed))
+    return np.sort(rng.uniform(min_shift_s, duration_s - min_shift_s, int(n_shifts)))
+
+
+def bas_shift_control(joints, music_beats_s, fps: float, *, n_shifts: int = 20,
+                      variant: str = "bailando", seed: int = 0,
+                      min_shift_s: float = 1.0) -> tuple[float, float]:
+    """The chance level of this dance's BAS: ``(mean, std)`` (population std) of the BAS of the
+    same dance circularly shifted against the music by each of ``shift_offsets(D, n_shifts,
+    seed=seed, min_shift_s=min_shift_s)``.
+
+    D = (T-1)/fps is the part of the song BAS sees (beats at or after it are dropped, as in
+    ``beat_align_score``). Shifting the dance by s against the music moves the music beats to
+    ``(b + s) mod D``; the motion beats stay as they are, so the wrap leaves no seam in the
+    motion. Each shifted score is ``beat_align_score(joints, (beats + s) % D, fps, variant)``.
+    joints: (T, J, 3) metres with D >= 2 * min_shift_s; fps > 0. No motion beats or no music
+    beats inside the motion give (0.0, 0.0) with one ``MetricWarning``.
+    """
+    _bas, scores = _shift_scores("bas_shift_control", joints, music_beats_s, fps, n_shifts,
+                                 variant, seed, min_shift_s)
+    return float(np.mean(scores)), float(np.std(scores))
+
+
+@dataclass(frozen=True)
+class BeatAlignment:
+    """BAS of a dance beside its shift control (``beat_alignment_report``).
+
+    bas: BAS against the music's beats. shift_mean, shift_std: mean and std of the BAS of the same
+    dance shifted against the music. z = (bas - shift_mean) / shift_std; when shift_std is 0 it is
+    +inf / -inf for bas above / below the mean and 0.0 for bas equal to it.
+    """
+
+    bas: float
+    shift_mean: float
+    shift_std: float
+    z: float
+
+    @property
+    def follows_beats(self) -> bool:
+        """bas > shift_mean + 3 shift_std: the dance meets these beats better than chance."""
+        return bool(self.bas > self.shift_mean + FOLLOWS_Z * self.shift_std)
+
+    def __str__(self) -> str:
+        verdict = ("follows the beats" if self.follows_beats else
+                   f"does not follow the beats beyond chance (needs z > {FOLLOWS_Z:g})")
+        return (f"BAS {self.bas:.3f} vs {self.shift_mean:.3f} +- {self.shift_std:.3f} for the same "
+                f"dance shifted (z = {self.z:.1f}): {verdict}")
+
+
+def beat_alignment_report(joints, music_beats_s, fps: float, *, n_shifts: int = 20,
+                          variant: str = "bailando", seed: int = 0,
+                          min_shift_s: float = 1.0) -> BeatAlignment:
+    """BAS and its shift control in one ``BeatAlignment`` (arguments as ``bas_shift_control``);
+    ``str()`` of it is a one-line answer to "does this dance follow these beats?"."""
+    bas, scores = _shift_scores("beat_alignment_report", joints, music_beats_s, fps, n_shifts,
+                                variant, seed, min_shift_s)
+    mean, std = float(np.mean(scores)), float(np.std(scores))
+    if std > 0:
+        z = (bas - mean) / std
+    else:
+        z = 0.0 if bas == mean else float(np.copysign(np.inf, bas - mean))
+    return BeatAlignment(bas=bas, shift_mean=mean, shift_std=std, z=float(z))
+
+
+def _shift_scores(name, joints, music_beats_s, fps, n_shifts, variant, seed, min_shift_s):
+    """(BAS, (n_shifts,) BAS of the shifted dance); validates every argument first."""
+    check_positive(f"{name} fps", fps, _FPS)
+    v = get_variant(variant)
+    P = as_joints(joints, "joints")
+    beats = _beat_times(music_beats_s)
+    _check_count(f"{name} n_shifts", n_shifts)
+    check_positive(f"{name} min_shift_s", min_shift_s, "a positive, finite number of seconds")
+    D = (len(P) - 1) / fps
+    if D < 2 * min_shift_s:
+        raise DataError(f"joints: expected a dance of at least 2 * min_shift_s = "
+                        f"{2 * min_shift_s:g} s to shift against the music, found {D:.3f} s "
+                        f"({len(P)} frames at {fps:g} fps)")
+    offsets = shift_offsets(D, n_shifts, seed=seed, min_shift_s=min_shift_s)
+    beats = beats[(beats >= 0) & (beats < D)]
+    d = motion_beats(P, fps, v)
+    if len(d) == 0 or len(beats) == 0:
+        what = (f"no motion beats in {len(P)} frames (motionless or too short)" if len(d) == 0
+                else f"no music beats inside the motion's {D:.2f} s")
+        warnings.warn(f"{name}: {what}; score and control 0", MetricWarning, stacklevel=3)
+        return 0.0, np.zeros(len(offsets))
+
+    def score(b):
+        return alignment(b, d, v.sigma_s) if v.music_to_motion else alignment(d, b, v.sigma_s)
+
+    return score(beats), np.array([score(np.mod(beats + s, D)) for s in offsets])
+
+
+def energy_curves(joints, fps: float, music_envelope, envelope_fps: float, *,
+                  window_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-window motion and music energy, ``(motion, music)``, (n,) each; window k covers
+    ``[k W, (k+1) W)`` seconds, W = window_s.
+
+    motion[k]: the mean over the speed samples t with t/fps in window k of
+    ``joint_speed(joints, fps, 0) * fps`` (m/s, unsmoothed; sample t is the displacement from
+    frame t to t+1, so the last frame opens none). music[k]: the mean of the samples i of
+    ``music_envelope`` (an onset-strength or RMS curve, (N,), its own units) with i/envelope_fps
+    in window k. n = floor(min(T/fps, N/envelope_fps) / W) whole windows (a partial last window
+    is dropped; so is a last one without a speed sample). The durations T/fps and N/envelope_fps
+    must agree within one frame of the coarser rate; window_s must hold at least one frame of
+    each rate; at least 1 window.
+    """
+    return _energy_curves("energy_curves", joints, fps, music_envelope, envelope_fps, window_s,
+                          min_windows=1)
+
+
+def energy_correlation(joints, fps: float, music_envelope, envelope_fps: float, *,
+                       window_s: float = 1.0) -> float:
+    """Pearson correlation, in [-1, 1], of the per-window motion and music energy of
+    ``energy_curves`` (arguments as there; at least 3 whole windows): > 0 when the dance moves
+    more where the music is louder or busier. 0.0 (not NaN) when either curve is constant (its
+    spread max - min is at most 1e-9 of its largest magnitude, e.g. a motionless dance)."""
+    motion, music = _energy_curves("energy_correlation", joints, fps, music_envelope,
+                                   envelope_fps, window_s, min_windows=3)
+    if _constant(motion) or _constant(music):
+        return 0.0
+    r = np.corrcoef(motion, music)[0, 1]
+    return float(np.clip(r, -1.0, 1.0))
+
+
+def _energy_curves(name, joints, fps, music_envelope, envelope_fps, window_s, min_windows):
+    check_positive(f"{name} fps", fps, _FPS)
+    check_positive(f"{name} envelope_fps", envelope_fps, _FPS)
+    check_positive(f"{name} window_s", window_s, "a positive, finite number of seconds")
+    P = as_joints(joints, "joints", min_frames=2)
+    env = real_array("music_envelope", music_envelope)
+    if env.ndim != 1 or len(env) == 0:
+        raise DataError(f"music_envelope: expected a non-empty (N,) curve, found shape "
+                        f"{env.shape}")
+    if not np.isfinite(env).all():
+        bad = int((~np.isfinite(env)).sum())
+        raise DataError(f"music_envelope: expected finite values, found {bad} NaN/inf of "
+                        f"{env.size}")
+    frame = max(1 / fps, 1 / envelope_fps)
+    if window_s < frame:
+        raise DataError(f"{name} window_s: expected at least one frame of the motion (1/fps) and "
+                        f"of the envelope (1/envelope_fps), {frame:g} s, found {window_s!r}")
+    motion_s, music_s = len(P) / fps, len(env) / envelope_fps
+    if abs(motion_s - music_s) > frame + 1e-9:
+        raise DataError(f"music_envelope: expected the motion's duration ({len(P)} frames at "
+                        f"{fps:g} fps = {motion_s:.3f} s, within {frame:g} s), found {len(env)} "
+                        f"samples at {envelope_fps:g} fps = {music_s:.3f} s")
+    n = _window_index(min(motion_s, music_s), window_s)
+    n = min(n, _window_index((len(P) - 2) / fps, window_s) + 1)   # up to the last speed sample
+    if n < min_windows:
+        raise DataError(f"joints and music_envelope: expected at least {min_windows} whole "
+                        f"windows of window_s = {window_s:g} s, found {n} "
+                        f"({motion_s:.3f} s of motion, {music_s:.3f} s of envelope)")
+    speed = joint_speed(P, fps, 0) * fps
+    return _window_means(speed, fps, window_s, n), _window_means(env, envelope_fps, window_s, n)
+
+
+def _window_means(x: np.ndarray, rate: float, window_s: float, n: int) -> np.ndarray:
+    """Mean of the samples i of x with i/rate in [k W, (k+1) W), k = 0 .. n-1 (every window
+    holds one sample or more when W >= 1/rate)."""
+    k = _window_index(np.arange(len(x)) / rate, window_s)
+    keep = k < n
+    sums = np.bincount(k[keep], weights=x[keep], minlength=n)
+    counts = np.bincount(k[keep], minlength=n)
+    return sums / counts
+
+
+def _window_index(time_s, window_s: float):
+    """floor(time_s / window_s), a time on a window boundary (to 1e-9) opening the next one."""
+    k = np.floor(np.asarray(time_s) / window_s + 1e-9).astype(np.int64)
+    return int(k) if k.ndim == 0 else k
+
+
+def _constant(x: np.ndarray) -> bool:
+    return bool(np.ptp(x) <= CONSTANT_REL * np.abs(x).max())
+
+
+def _check_count(name: str, value) -> None:
+    """A whole number >= 1 (not bool), O(1)."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)) \
+            or value < 1:
+        raise DataError(f"{name}: expected a whole number >= 1, found {describe(value)}")
