@@ -1,7 +1,8 @@
 """Held-out synthetic songs for the stage-2 benchmarks (``diffusion.py``, ``stage2_training.py``).
 
 The evaluation set: the course world's test split (16 dances of 8 songs) plus 16 songs made from
-another seed (``EXTRA_SEED``, one dancer each) that no model trains on, 32 in all. Stage 1 runs once
+another seed (``EXTRA_SEED``, one dancer each) that no model trains on, 32 in all. Stage 1 (the
+profile's ``stage1`` settings, beat retiming included) runs once
 per song on the graph of the world's train split. The ground-truth pool for FID is every dance of
 the course world. Metrics: the evaluation protocol of ``mrdlib.metrics`` (30 fps output upsampled
 linearly to 60 fps for FID_k / FID_g / Div, BAS on each song's beat column, PFC at 30 fps).
@@ -53,7 +54,7 @@ def held_out(profile, contrastive_model) -> HeldOut:
     songs = []
     for it in list(ds.split("test")) + list(extra):
         f = audio.music_features(it.audio, it.sr)
-        r1 = stage1(f, graph, emb)
+        r1 = stage1(f, graph, emb, config=profile.stage1)
         songs.append(HeldOutSong(it, f, r1, r1.candidate_motion(graph)))
     return HeldOut(songs, [upsample(it.motion.joints()) for it in ds], graph, emb)
 

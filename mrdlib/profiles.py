@@ -49,7 +49,8 @@ class RefineConfig:
     classifier-free guidance weight w, None = the diffusion model's own ``sample_steps`` /
     ``guidance``; guidance_start: w at the first step (ramping to ``guidance``); eta: DDIM's eta
     (0 = deterministic steps; None = the model's own).
-    smooth_frames: Gaussian low-pass of the result (sigma in frames; 0 = none)."""
+    smooth_frames: Gaussian low-pass of the result (sigma in frames; 0 = none). plant_feet: keep
+    the feet stage 1 plants in place and none below the floor (``diffusion.contact``; ours)."""
 
     strength: float = 1.0
     steps: int | None = None
@@ -57,6 +58,7 @@ class RefineConfig:
     guidance_start: float = 0.0
     eta: float | None = None
     smooth_frames: float = 0.0
+    plant_feet: bool = False
 
     def options(self) -> dict:
         """Keyword arguments for ``refine`` (None = the model's default, left out)."""

@@ -191,7 +191,11 @@ def test_a_dance_on_the_beats_beats_its_shift_control():
     other = irregular_beats(1, 20.0)
     r = metrics.beat_alignment_report(DANCE, other, FPS)
     assert not r.follows_beats and abs(r.z) < 3
-    assert "does not follow the beats beyond chance" in str(r)
+    assert "does not follow these beats" in str(r) or "short of the strict test" in str(r)
+    assert str(BeatAlignment(0.40, 0.30, 0.05, 2.0)).endswith(
+        "hits these beats more than its shifted self, short of the strict test (z > 3)")
+    assert str(BeatAlignment(0.31, 0.30, 0.05, 0.2)).endswith(
+        "no better than the same dance shifted: it does not follow these beats")
 
 
 def test_shifting_the_music_by_half_a_period_lowers_bas():

@@ -102,6 +102,9 @@ def cmd_generate(args) -> int:
     gen = pipe.generate(music, stage=args.stage, seed=args.seed)
     log(f"generated {len(gen.motion)} frames ({gen.duration:.1f} s of music) in "
         f"{time.perf_counter() - t0:.1f} s")
+    from ..course.report import beat_line, tempo_line
+    log(tempo_line(music))
+    log(beat_line(music, gen.motion))
     with output_set(out, "generate") as tmp:
         files = write_dance(tmp, gen, video=not args.no_video, log=log)
     for k, v in files.items():

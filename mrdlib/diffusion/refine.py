@@ -135,7 +135,7 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
            guidance: float | None = None, guidance_start: float = 0.0, strength: float = 1.0,
            seed: int = 0, chunk_windows: int = 16, use_retrieval: bool = True,
            constrain: bool = True, smooth_frames: float = 0.0, audio: np.ndarray | None = None,
-           nulled: tuple = (), progress=None) -> Motion:
+           nulled: tuple = (), plant_feet: bool = False, progress=None) -> Motion:
     """Stage 2 for music of any length: ``motion_mg`` (T frames, 30 fps) -> ``motion_diff``.
 
     music: (T, 35) features at 30 fps; candidates: (T, K, 151) unnormalised top-k retrieved
@@ -149,6 +149,8 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
     switches the half-overlap constraint off (windows denoised independently, then only
     crossfaded: for showing what the constraint buys). ``nulled``: conditions replaced by their
     learned null at inference (the condition ablation; e.g. ``("candidates",)``).
+    ``plant_feet``: keep the feet ``motion_mg`` plants in place and no joint below the floor
+    (``mrdlib.diffusion.contact.plant_feet``; ours, the paper has no clean-up).
     Windows of ``model.cfg.window`` frames, hop W/2, denoised jointly (the half-overlap
     constraint after every step but the last; the final overlaps are crossfaded / slerped)
     ``chunk_windows`` at a time (memory bounded by the chunk, not the song; chunk j starts with
@@ -241,4 +243,8 @@ def refine(motion_mg: Motion | None, music: np.ndarray, candidates: np.ndarray |
         vec[:, _ROOT_XZ] += drift.astype(vec.dtype)                   # back on stage 1's path
     meta = dict(motion_mg.meta) if motion_mg is not None else {}
     meta.update(stage="diffusion", strength=strength, retrieval=candidates is not None)
-    return Motion.from_vector(vec, fps=MODEL_FPS, meta=meta)
+    out = Motion.from_vector(vec, fps=MODEL_FPS, meta=meta)
+    if plant_feet and motion_mg is not None:
+        from .contact import plant_feet as keep_planted
+        out = keep_planted(out, motion_mg)
+    return out

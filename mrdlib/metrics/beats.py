@@ -269,8 +269,16 @@ class BeatAlignment:
         return bool(self.bas > self.shift_mean + FOLLOWS_Z * self.shift_std)
 
     def __str__(self) -> str:
-        verdict = ("follows the beats" if self.follows_beats else
-                   f"does not follow the beats beyond chance (needs z > {FOLLOWS_Z:g})")
+        # On strictly periodic music a dance locked to the beats also scores well at shifts near
+        # whole beat periods, so z tops out near 2 (1 - 0.25) / 0.34 at 120 BPM: between 1 and 3
+        # the dance does hit these beats more than its shifted self, short of the strict test.
+        if self.follows_beats:
+            verdict = "follows the beats"
+        elif self.z > 1:
+            verdict = (f"hits these beats more than its shifted self, short of the strict test "
+                       f"(z > {FOLLOWS_Z:g})")
+        else:
+            verdict = "no better than the same dance shifted: it does not follow these beats"
         return (f"BAS {self.bas:.3f} vs {self.shift_mean:.3f} +- {self.shift_std:.3f} for the same "
                 f"dance shifted (z = {self.z:.1f}): {verdict}")
 
