@@ -96,7 +96,8 @@ def main() -> int:
     figures["course_setting_sweep"] = [
         {"t_start": ts, "steps": n, "guidance": w,
          **score(refine_all(model, held, {"strength": ts / (T - 1), "steps": n, "guidance": w,
-                                          "guidance_start": w, "eta": 0.0}), held)}
+                                          "guidance_start": w, "eta": 0.0,
+                                          "plant_feet": course["plant_feet"]}), held)}
         for ts, n, w in SWEEP]
 
     # -- the condition ablation (inference-time nulls; the concatenation model is retrained) ----
@@ -122,7 +123,7 @@ def main() -> int:
     W, blend = model.cfg.window, SmoothingConfig().blend_frames(30)
     song = synth.make_song("HO", 60.0, 11, sr=22050)
     feats = audio.music_features(song.audio, song.sr)
-    s1 = stage1(feats, held.graph, held.embedder)
+    s1 = stage1(feats, held.graph, held.embedder, config=prof.stage1)
     cands = s1.candidate_motion(held.graph)
     t = time.perf_counter()
     out = refine(s1.motion_mg, feats, cands, model, seed=0, progress=False, **course)

@@ -68,8 +68,11 @@ class RefineConfig:
 #: The course's stage 2 (the tiny profile): SDEdit from motion_mg at t_s = round(0.003 (T - 1))
 #: = 3, two deterministic DDIM steps (3, 0), guidance w = 3 at every step. Chosen on 32 held-out
 #: synthetic songs (benchmarks/diffusion.py, ``course_setting_sweep``): the setting tried with the
-#: lowest FID_k and PFC, BAS within 5% of stage 1's.
-COURSE_REFINE = RefineConfig(strength=0.003, steps=2, guidance=3.0, guidance_start=3.0, eta=0.0)
+#: lowest FID_k and PFC, BAS within 5% of stage 1's. The feet stage 1 plants are kept in place
+#: afterwards (``diffusion.contact``: planted-foot speed 0.26 -> 0.08 m/s, PFC 0.25 -> 0.09 on
+#: those songs; benchmarks/diffusion.py).
+COURSE_REFINE = RefineConfig(strength=0.003, steps=2, guidance=3.0, guidance_start=3.0, eta=0.0,
+                             plant_feet=True)
 #: Training steps of the course diffusion model (benchmarks/stage2_training.py: the curve).
 COURSE_TRAIN_STEPS = 400
 

@@ -24,7 +24,9 @@ def test_named_trees_hold_every_part_and_pass_their_check():
     assert paper.diffusion.sample_steps == 50 and paper.refine.strength == 1.0
     assert (tiny.world.n_songs, tiny.world.seconds) == (48, 10.0)
     assert tiny.refine == RefineConfig(strength=0.003, steps=2, guidance=3.0, guidance_start=3.0,
-                                       eta=0.0)
+                                       eta=0.0, plant_feet=True)
+    assert tiny.stage1.retime is not None and paper.stage1.retime is None   # ours / as printed
+    assert not paper.refine.plant_feet
     assert tiny.diffusion.n_train_steps == 1000 and tiny.refine.smooth_frames == 0.0
 
 
@@ -60,7 +62,7 @@ def test_check_rejects_trees_whose_parts_disagree():
 
 def test_refine_options_leave_the_models_defaults_to_the_model():
     assert RefineConfig().options() == {"strength": 1.0, "guidance_start": 0.0,
-                                        "smooth_frames": 0.0}
+                                        "smooth_frames": 0.0, "plant_feet": False}
     assert RefineConfig(steps=3, guidance=2.0).options()["steps"] == 3
 
 

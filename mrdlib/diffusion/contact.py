@@ -48,7 +48,7 @@ def plant_feet(motion: Motion, reference: Motion, *, floor: float = 0.0) -> Moti
     if len(motion) < 2:
         return motion
     fps = float(motion.fps)
-    planted = planted_mask(reference.joints(), fps)                    # (T, F)
+    planted = planted_mask(reference.joints(), fps, floor=floor)       # (T, F)
     joints = motion.joints()
     feet = joints[:, list(FOOT_JOINTS)]
     step = np.zeros((len(motion), 2))
