@@ -375,16 +375,16 @@ def beat_track(audio, sr: int, *, start_bpm: float = START_BPM,
     ``beats`` column of ``music_features``), so beat times lie on the 30 fps frame grid.
     ``tracker``: ``"fixed"`` (one tempo per song, librosa's ``beat_track``) or ``"dynamic"``
     (a local tempo per frame; see ``mrdlib.beats``). The tempo returned is the beats' own
-    least-squares period (``_tempo_from_beats``).
+    least-squares period (``tempo_from_beats``).
     """
     y, n_frames = _prepare(audio, sr)
     frames, tempo = _beat_frames(_onset_envelope(y, n_frames), start_bpm=start_bpm,
                                  tightness=tightness, tracker=tracker)
     times = frames.astype(np.float64) / FEATURE_FPS
-    return times, _tempo_from_beats(times, fallback_bpm=float(np.median(tempo)))
+    return times, tempo_from_beats(times, fallback_bpm=float(np.median(tempo)))
 
 
-def _tempo_from_beats(beat_times_s: np.ndarray, fallback_bpm: float) -> float:
+def tempo_from_beats(beat_times_s: np.ndarray, fallback_bpm: float) -> float:
     """Global tempo as 60 / (least-squares beat period) of the tracked beats, in BPM.
 
     Why not librosa's own estimate: it is the peak of a tempogram whose lags are whole frames,

@@ -114,8 +114,8 @@ def test_feature_columns_agree_with_beat_track_and_beat_features():
 def test_tempo_from_beats_handles_a_skipped_beat():
     beats = np.arange(0.0, 10.0, 0.5)
     beats = np.delete(beats, 7)  # one missed beat: a double interval
-    assert A._tempo_from_beats(beats, fallback_bpm=0.0) == pytest.approx(120.0)
-    assert A._tempo_from_beats(beats[:3], fallback_bpm=99.0) == 99.0
+    assert A.tempo_from_beats(beats, fallback_bpm=0.0) == pytest.approx(120.0)
+    assert A.tempo_from_beats(beats[:3], fallback_bpm=99.0) == 99.0
 
 
 def test_beat_features_golden_toy():

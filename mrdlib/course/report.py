@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import beats as beat_tracking
-from ..audio import FEATURE_FPS
+from ..audio import FEATURE_FPS, tempo_from_beats
 
 
 def tempo_line(music) -> str:
@@ -21,9 +21,17 @@ def tempo_line(music) -> str:
     if not music.features[:, 0].any() or curve.size == 0 or not (curve > 0).any():
         return "tempo: no beats found (silent or beatless music)"
     changes = beat_tracking.tempo_changes(curve, FEATURE_FPS)
-    text = f"tempo {changes[0][1]:.0f} BPM"
-    if len(changes) > 1:
-        text += ", " + ", ".join(f"{bpm:.0f} BPM from {t:.1f} s" for t, bpm in changes[1:])
+    # The curve moves in whole frames per beat (30 fps: 128.6, 138.5 BPM near 132); each
+    # section's tempo is read from its beats instead (60 / least-squares beat period).
+    beats = music.dance_beats("dynamic")
+    bounds = [t for t, _ in changes[1:]] + [np.inf]
+    parts = []
+    for (start, bpm), stop in zip(changes, bounds):
+        inside = beats[(beats >= start) & (beats < stop)]
+        parts.append((start, tempo_from_beats(inside, fallback_bpm=bpm)))
+    text = f"tempo {parts[0][1]:.0f} BPM"
+    if len(parts) > 1:
+        text += ", " + ", ".join(f"{bpm:.0f} BPM from {t:.1f} s" for t, bpm in parts[1:])
     return text
 
 

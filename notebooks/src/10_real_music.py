@@ -55,7 +55,6 @@ from mrdlib import beats, metrics
 from mrdlib.course import report
 from mrdlib.course.pipeline import MotionRAGDiff
 from mrdlib.data import gm_music
-from mrdlib.graph.retiming import RetimeConfig
 from mrdlib.graph.stage1 import stage1
 from mrdlib.music import Music
 
@@ -139,7 +138,7 @@ for n in NAMES:
           f"{f_measure(songs[n].beats_s, raw[n, 'dynamic'][0]):10.3f}")
 TC = "tempo_change_96_132"
 print(f"{TC}: what `mrd generate` prints: {report.tempo_line(music[TC])}")
-print(f"the MIDI's tempo map: " + ", ".join(f"{b:g} BPM from {t:.1f} s"
+print("the MIDI's tempo map: " + ", ".join(f"{b:g} BPM from {t:.1f} s"
                                           for t, b in songs[TC].tempo_map))
 
 # %%
@@ -153,7 +152,8 @@ sel = (t_env >= lo) & (t_env <= hi)
 ax.plot(t_env[sel], env[sel], color="0.35", lw=1, label="onset envelope O(t)")
 top = env[sel].max()
 for k, x in enumerate(s_tc.beats_s[(s_tc.beats_s >= lo) & (s_tc.beats_s <= hi)]):
-    ax.axvline(x, color="tab:green", lw=0.8, alpha=0.6, label="true beats (MIDI)" if k == 0 else None)
+    ax.axvline(x, color="tab:green", lw=0.8, alpha=0.6,
+               label="true beats (MIDI)" if k == 0 else None)
 for tr, y, c, mk in (("fixed", 1.12, "tab:red", "v"), ("dynamic", 1.24, "tab:blue", "o")):
     b = raw[TC, tr][0]
     b = b[(b >= lo) & (b <= hi)]
@@ -185,7 +185,8 @@ plt.show()
 # tracker's own beats, as the published protocol computes them.
 #
 # Below, for each tracked beat within 0.1 s of a true beat (the same beat), the difference
-# tracked $-$ true, and the F-measure once the lag is taken off (`dance_beats`):
+# tracked $-$ true: its median for the tracker's own beats and for `dance_beats` (lag taken
+# off), and mir_eval's F-measure of both:
 
 # %%
 def lag_s(true_s, est_s, within_s=0.1):
@@ -198,15 +199,17 @@ def lag_s(true_s, est_s, within_s=0.1):
 
 print(f"beats.TRACKER_LAG_S = {beats.TRACKER_LAG_S * 1000:.0f} ms "
       f"(one frame at 30 fps is {1000 / FPS:.1f} ms)")
-print(f"{'song':22s} {'tracker':8s} median lag   beats used   F raw  F lag-corrected")
+print(f"{'song':22s} {'tracker':8s} median lag  beats used  after correction   F raw  "
+      f"F corrected")
 lags = []
 for n in NAMES:
     for tr in beats.TRACKERS:
         med, used, total = lag_s(songs[n].beats_s, raw[n, tr][0])
+        after = lag_s(songs[n].beats_s, music[n].dance_beats(tr))[0]
         lags.append(med)
-        print(f"{n:22s} {tr:8s} {med * 1000:7.0f} ms {used:7d} of {total:3d} "
-              f"{f_measure(songs[n].beats_s, raw[n, tr][0]):7.3f} "
-              f"{f_measure(songs[n].beats_s, music[n].dance_beats(tr)):10.3f}")
+        print(f"{n:22s} {tr:8s} {med * 1000:7.0f} ms {used:5d} of {total:3d} "
+              f"{after * 1000:11.0f} ms   {f_measure(songs[n].beats_s, raw[n, tr][0]):7.3f} "
+              f"{f_measure(songs[n].beats_s, music[n].dance_beats(tr)):8.3f}")
 print(f"median over these rows {np.median(lags) * 1000:.0f} ms, "
       f"against TRACKER_LAG_S {beats.TRACKER_LAG_S * 1000:.0f} ms")
 
@@ -275,15 +278,16 @@ WZ = "waltz_90_3-4"
 rt = retimings[WZ]
 t_out = np.arange(len(rt.source_frames)) / FPS
 s_src = rt.source_frames / FPS
-w0, w1 = 10.0, 18.0
-fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1, 1.4]})
+w0, w1 = 11.5, 15.5
+fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.5]},
+                             layout="constrained")
 sel = (t_out >= w0) & (t_out <= w1)
 ax.plot(t_out[sel], t_out[sel], color="0.6", ls="--", lw=1, label="no warp, s = t")
 ax.plot(t_out[sel], s_src[sel], color="tab:blue", lw=1.6, label="warp s(t) (PCHIP)")
 a_sel = (rt.anchors_out >= w0) & (rt.anchors_out <= w1)
 ax.plot(rt.anchors_out[a_sel], rt.anchors_src[a_sel], "o", color="tab:red", ms=5,
         label="anchors (music beat, dance beat)")
-ax.set(title=f"{WZ}: the warp, {w0:.0f}-{w1:.0f} s", xlabel="output time t (s)",
+ax.set(title=f"{WZ}: the warp, {w0:g}-{w1:g} s", xlabel="output time t (s)",
        ylabel="source time s (s)")
 ax.set_aspect("equal")
 bx.axhspan(-rc.max_drift_s, rc.max_drift_s, color="0.9", label="drift bound")
@@ -292,10 +296,8 @@ bx.plot(rt.anchors_out, rt.anchors_src - rt.anchors_out, "o", color="tab:red", m
         label="anchors")
 bx.set(title="offset of the warp over the whole song", xlabel="output time t (s)",
        ylabel="s(t) - t (s)", ylim=(-1.4 * rc.max_drift_s, 1.4 * rc.max_drift_s))
-fig.legend(*ax.get_legend_handles_labels(), loc="lower center", bbox_to_anchor=(0.3, -0.02),
-           ncol=1, frameon=False)
-bx.legend(loc="upper left", bbox_to_anchor=(0.0, -0.18), ncol=3, frameon=False)
-fig.tight_layout(rect=(0, 0.12, 1, 1))
+ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.16), frameon=False)
+bx.legend(loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=3, frameon=False)
 plt.show()
 
 # %% [markdown]
@@ -412,7 +414,11 @@ locked[..., 0] = x[:, None]
 locked[..., 1] = np.linspace(0, 1.6, 24)[None, :]
 grid_beats = np.arange(0, n_frames / FPS, period / FPS)
 rep_locked = metrics.beat_alignment_report(locked, grid_beats, FPS)
-print(f"locked synthetic dance at 120 BPM: {rep_locked}")
+print(f"locked synthetic dance at 120 BPM, 20 shifts: {rep_locked}")
+rep_many = metrics.beat_alignment_report(locked, grid_beats, FPS, n_shifts=2000)
+print(f"the same with 2000 shifts: z = {rep_many.z:.2f} (bound {z120:.2f}); with 20 shifts "
+      f"z = {rep_locked.z:.2f}, {'above' if rep_locked.z > z120 else 'below'} the bound by "
+      f"the sampling noise of so few shifts")
 
 # %%
 lines = []
@@ -488,9 +494,11 @@ plt.show()
 
 # %%
 def follows(r):
-    if r > 0.3:
+    if r > 0.5:
         return "moves more where the music is louder: it follows the loudness"
-    if r < -0.3:
+    if r > 0.2:
+        return "tends to move more where the music is louder: it follows the loudness weakly"
+    if r < -0.2:
         return "moves *less* where the music is louder: it goes against the loudness"
     return "barely changes with the loudness: it does not follow it"
 
@@ -519,11 +527,15 @@ for n in NAMES:
               f"{feet[n, d][2]:7.3f}")
 mean_feet = {d: np.mean([feet[n, d] for n in NAMES], axis=0) for d in DANCES}
 s1, s2 = mean_feet["stage 1, retimed"], mean_feet["stage 2"]
+def compare(a, b, more, less):
+    return more if a > b else less if a < b else "equally"
+
+
 display(Markdown(
     f"Over the three songs, stage 2's planted feet slide at {s2[0]:.3f} m/s against "
-    f"{s1[0]:.3f} m/s for the retimed stage 1 it refines, and {s2[1]:.1%} of its frames put a "
-    f"joint below the floor against {s1[1]:.1%}: stage 2 is "
-    f"{'worse' if s2[0] > s1[0] and s2[1] >= s1[1] else 'not worse'} on both."))
+    f"{s1[0]:.3f} m/s for the retimed stage 1 it refines (its feet slide "
+    f"{compare(s2[0], s1[0], 'more', 'less')}), and {s2[1]:.1%} of its frames put a joint below "
+    f"the floor against {s1[1]:.1%} ({compare(s2[1], s1[1], 'more often', 'less often')})."))
 
 # %% [markdown]
 # > **Where this differs from the paper.** The paper's stage 1 retrieves and stitches only; the
