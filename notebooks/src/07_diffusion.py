@@ -85,7 +85,8 @@ FPS = 30
 #
 # - the **course setting**, `profile.refine.options()` (`mrdlib.profiles.COURSE_REFINE`):
 #   noise `motion_mg` to a small step $t_s$ (SDEdit) and take a few deterministic DDIM steps back,
-#   with classifier-free guidance at every step;
+#   with classifier-free guidance at every step, then keep the feet `motion_mg` plants in place
+#   (`plant_feet`: a root-only correction, `mrdlib.diffusion.contact`);
 # - **from noise**, `Profile.paper().refine.options()`: the paper's setting, where the retrieval
 #   enters only as a condition; keys it leaves out take the model's own defaults.
 
@@ -476,7 +477,8 @@ for w, m in outs.items():
 H = W // 2
 starts_h = starts_covering(len(feats), W, H)
 conds_h = window_conds(starts_h)
-gen_kw = {k: v for k, v in from_noise.items() if k != "smooth_frames"}
+# refine's post-processing (smooth_frames, plant_feet) is not the sampler's: generate takes the rest
+gen_kw = {k: v for k, v in from_noise.items() if k not in ("smooth_frames", "plant_feet")}
 with_c = generate(model, conds_h, seed=0, **gen_kw,
                   after_step=lambda x, i, t_next: overlap_constraint(x, H) if t_next >= 0 else x)
 without_c = generate(model, conds_h, seed=0, **gen_kw)
@@ -636,7 +638,7 @@ def step_table(opts, show=None):
 print("course setting: mean joint distance (mm) of x0_hat without a condition to x0_hat with all")
 course_ts, course_table, course_runs = step_table(course_opts)
 same = generate(model, conds, x_start=x_mg, seed=0,
-                **{k: v for k, v in course_opts.items() if k != "smooth_frames"})
+                **{k: v for k, v in course_opts.items() if k not in ("smooth_frames", "plant_feet")})
 print("the last prediction equals generate(...) with the course options:",
       bool(torch.equal(same, course_runs["all"][2][-1])))
 
@@ -738,6 +740,9 @@ for label, get in (
 #   $w = 2$. The course starts from `motion_mg` noised to $t_s = 3$ and takes 2 DDIM steps with
 #   $w = 3$ at every step: from noise the tiny model is far worse than stage 1 (sections 5 and
 #   8), and stronger starts measured worse in `benchmarks/diffusion.py` (`docs/STAGE2.md`).
+# - **The foot clean-up is ours.** After the last step the course keeps the feet stage 1 plants
+#   in place by moving the root against their slide, and lifts frames that sink below the floor
+#   (`plant_feet`); the paper has no clean-up. `docs/STAGE2.md` gives its measured effect.
 # - **$L_\text{contact}$ in EDGE's foot-velocity form**: the squared foot velocity wherever the
 #   model's *own* predicted contact is on (EDGE's code, with its loss weights), not a comparison
 #   with ground-truth contacts; FK runs on the unnormalised prediction (EDGE skipped the inverse
