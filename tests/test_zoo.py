@@ -93,3 +93,33 @@ def test_contrastive_from_empty_cache_then_from_cache(cache, monkeypatch, capsys
     assert len(list((cache / "models").iterdir())) == 2                 # new config, new entry
     assert not np.array_equal(embed_motion(other, data.test), embed_motion(first, data.test))
     assert len(data.test) == len(set(zip(data.test.music_id, data.test.start)))
+
+
+def test_diffusion_training_data_is_made_at_the_trainings_thread_count(monkeypatch):
+    """The weights must not depend on the caller's torch threads: the training windows'
+    embeddings and retrieval run under the training config's fixed thread count."""
+    import torch
+
+    import mrdlib.diffusion.data as diffusion_data
+    from mrdlib import profiles
+    from mrdlib.course import zoo
+
+    class Stop(Exception):
+        pass
+
+    seen = {}
+
+    def record(*args, **kwargs):
+        seen["threads"] = torch.get_num_threads()
+        raise Stop
+
+    monkeypatch.setattr(diffusion_data, "training_data", record)
+    cm = zoo.contrastive("tiny", progress=False)
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with pytest.raises(Stop):          # steps=7: a key no cache holds, so fit() runs
+            zoo.diffusion("tiny", steps=7, progress=False, contrastive_model=cm)
+    finally:
+        torch.set_num_threads(before)
+    assert seen["threads"] == profiles.resolve("tiny").diffusion_train.threads == 2

@@ -201,6 +201,7 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     covers the configs, the data, the contrastive model and the source of ``diffusion/``."""
     import time
 
+    from ..contrastive.train import fixed_threads
     from ..diffusion.data import contrastive_music_embedder, training_data
     from ..diffusion.model import seeded_model
     from ..diffusion.train import load_model, train
@@ -221,8 +222,11 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
 
     def fit():
         t0 = time.perf_counter()
-        data, norm, mu, sd = training_data(cdata.train, cm, cfg.fusion.n_candidates,
-                                           retrieval=retrieval)
+        # The training windows' embeddings and retrieval run at the training's own thread
+        # count too, so the weights do not depend on the caller's (the key holds tcfg.threads).
+        with fixed_threads(tcfg.threads):
+            data, norm, mu, sd = training_data(cdata.train, cm, cfg.fusion.n_candidates,
+                                               retrieval=retrieval)
         model = seeded_model(tcfg.seed, cfg, norm, music_mean=mu, music_std=sd)
         result = train(model, data, tcfg, progress=progress)
         meta = {"history": result.history, "train_seconds": time.perf_counter() - t0,
