@@ -13,7 +13,6 @@ from mrdlib.diffusion.schedule import Schedule
 from mrdlib.skeleton import SMPL24
 
 
-
 def rejects(check, fn, *args):
     with pytest.raises(AssertionError, match="not yet|not attempted"):
         check(fn, *args)
@@ -34,7 +33,8 @@ def fk(L, r, parents, offsets, chain=True, root=True):
 
 def test_forward_kinematics(capsys):
     ex.check_forward_kinematics(fk)
-    assert capsys.readouterr().out == "correct: your FK matches mrdlib.skeleton.forward_kinematics\n"
+    out = capsys.readouterr().out
+    assert out == "correct: your FK matches mrdlib.skeleton.forward_kinematics\n"
     rest = fk(np.tile(np.eye(3), (24, 1, 1)), np.zeros(3), SMPL24.parents, SMPL24.offsets)
     rejects(ex.check_forward_kinematics, lambda *a: rest)                          # constant
     rejects(ex.check_forward_kinematics, lambda *a: np.roll(fk(*a), 1, axis=0))     # shifted joint
@@ -55,6 +55,7 @@ def bar_speed(song, shift=0, per_frame=False, partial=False):
                      for b in starts[keep]])
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")   # a partial bar past the end is empty
 def test_bar_speed(capsys):
     ex.check_bar_speed(bar_speed)
     assert capsys.readouterr().out.startswith("correct: correlation of bar speed with bar energy")
@@ -215,7 +216,7 @@ def test_bas(capsys):
     assert capsys.readouterr().out == "Exercise: correct, your BAS equals the library's.\n"
     value = bas([1.03], [1.0])
     rejects(ex.check_bas, lambda mo, mu: value)                                  # constant
-    rejects(ex.check_bas, lambda mo, mu: bas(mo[1:], mu))                        # a beat dropped
+    rejects(ex.check_bas, lambda mo, mu: bas(mo + 1 / 60, mu))                   # a frame late
     rejects(ex.check_bas, lambda mo, mu: bas(mo, mu, swap=True))                 # FACT's direction
     rejects(ex.check_bas, lambda mo, mu: bas(mo, mu, two=1))                     # no factor 2
     rejects(ex.check_bas, lambda mo, mu: 0.0)                                    # the stub

@@ -6,6 +6,7 @@
     demo.py           ``demo()``: the main job, returning a ``DemoResult``
     manifest.py       model folders: versions, profile, data fingerprint, checksums
     notebook.py       ``setup_notebook()``: the one call at the top of every notebook
+    exercises.py      the checkers of the notebooks' exercises (``attempt(check, fn)``)
 
 Imports here are lazy: ``import mrdlib.course`` loads no torch.
 """

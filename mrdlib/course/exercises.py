@@ -33,7 +33,7 @@ def _not_attempted(got, what: str) -> None:
 
 
 def _array(got, what: str, case: str, shape) -> np.ndarray:
-    _not_attempted(got, what)
+    _not_attempted(got, f"return {what}")
     try:
         arr = np.asarray(got, dtype=float)
     except (TypeError, ValueError):

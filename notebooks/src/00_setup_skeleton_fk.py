@@ -275,25 +275,35 @@ plt.show()
 # Write forward kinematics for a whole frame: given local rotation matrices `L` (24, 3, 3), the
 # root `r` (3,), and the skeleton's `parents` and `offsets`, return all 24 joint positions
 # (24, 3). Use the equation of section 3; SMPL's joints are ordered so that every parent comes
-# before its children. The checker compares your function with the library on frame 300.
+# before its children. The checker compares your function with the library on the rest pose
+# and random poses.
 
 # %%
+from mrdlib.course.exercises import attempt, check_forward_kinematics
+
+
 def my_forward_kinematics(L, r, parents, offsets):
     # your code here: return a (24, 3) array of joint positions
     return None
 
 
-def check_exercise(fn):
-    got = fn(L, r, SMPL24.parents, SMPL24.offsets)
-    if got is None:
-        print("not attempted yet: return a (24, 3) array")
-    elif np.shape(got) == (24, 3) and np.allclose(got, library, atol=1e-6):
-        print("correct: your FK matches mrdlib.skeleton.forward_kinematics")
-    else:
-        print("not yet: compare joint by joint with forward_kinematics (the pelvis is joint 0)")
+attempt(check_forward_kinematics, my_forward_kinematics)
 
-
-check_exercise(my_forward_kinematics)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_forward_kinematics(L, r, parents, offsets):
+#     G, p = np.zeros((24, 3, 3)), np.zeros((24, 3))
+#     for i, k in enumerate(parents):
+#         if k < 0:
+#             G[i], p[i] = L[i], r                      # the root: R_0 = L_0, p_0 = r
+#         else:
+#             G[i] = G[k] @ L[i]                        # R_i = R_par L_i
+#             p[i] = p[k] + G[k] @ offsets[i]           # p_i = R_par o_i + p_par
+#     return p
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

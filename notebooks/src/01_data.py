@@ -316,6 +316,9 @@ plt.show()
 # computation and reports the correlation with `bar_energy`.
 
 # %%
+from mrdlib.course.exercises import attempt, check_bar_speed
+
+
 def bar_speed(song):
     """(n_bars_inside,) mean joint speed of each bar that starts at t >= 0 and ends before
     the end."""
@@ -323,27 +326,21 @@ def bar_speed(song):
     return np.zeros(0)
 
 
-def check_bar_speed(fn):
-    s = synth.make_song("BR", 20.0, seed=8, dancer=4)
-    j = s.motion.joints()
-    v = np.linalg.norm(np.diff(j, axis=0), axis=-1).mean(1) * s.motion.fps
-    starts = s.latents["bar_start"]
-    bar = 4 * s.latents["beat_period"]
-    keep = (starts >= 0) & (starts + bar <= len(v) / s.motion.fps)
-    ref = np.array([v[int(round(b * s.motion.fps)): int(round((b + bar) * s.motion.fps))].mean()
-                    for b in starts[keep]])
-    got = np.asarray(fn(s), dtype=float)
-    if got.shape != ref.shape:
-        print(f"not yet: expected {ref.shape[0]} bar speeds, found shape {got.shape}")
-    elif not np.allclose(got, ref, rtol=0.05, atol=0.02):
-        print("not yet: the shapes match, the values do not "
-              "(frames of bar k: round(start * fps) ...)")
-    else:
-        r = np.corrcoef(ref, s.latents["bar_energy"][keep])[0, 1]
-        print(f"correct: correlation of bar speed with bar energy = {r:.2f}")
+attempt(check_bar_speed, bar_speed)
 
-
-check_bar_speed(bar_speed)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def bar_speed(song):
+#     fps = song.motion.fps
+#     v = np.linalg.norm(np.diff(song.motion.joints(), axis=0), axis=-1).mean(1) * fps
+#     starts, bar = song.latents["bar_start"], 4 * song.latents["beat_period"]
+#     keep = (starts >= 0) & (starts + bar <= len(v) / fps)
+#     return np.array([v[int(round(b * fps)): int(round((b + bar) * fps))].mean()
+#                      for b in starts[keep]])
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

@@ -267,26 +267,28 @@ print("with the own song excluded, any retrieved window from the query's song:",
 # embeddings at several temperatures.
 
 # %%
+from mrdlib.course.exercises import attempt, check_info_nce
+
+
 def my_info_nce(m, d, logit_scale):
     """Symmetric InfoNCE (Eq. (1)); returns a scalar tensor."""
     # your code here: logits = exp(logit_scale) * m @ d.T; cross-entropy of rows and of columns
     return torch.tensor(0.0)
 
 
-def check_info_nce(fn):
-    g = torch.Generator().manual_seed(7)
-    for n, scale in ((4, 0.0), (16, math.log(1 / 0.07)), (32, math.log(100))):
-        a = torch.nn.functional.normalize(torch.randn(n, 8, generator=g), dim=-1)
-        b = torch.nn.functional.normalize(torch.randn(n, 8, generator=g), dim=-1)
-        want = float(info_nce(a, b, torch.tensor(scale)))
-        got = float(fn(a, b, torch.tensor(scale)))
-        if not math.isclose(got, want, rel_tol=1e-4, abs_tol=1e-5):
-            print(f"not yet: N={n}, logit_scale={scale:.2f}: expected {want:.4f}, found {got:.4f}")
-            return
-    print("correct: your InfoNCE matches mrdlib.contrastive.info_nce")
+attempt(check_info_nce, my_info_nce)
 
-
-check_info_nce(my_info_nce)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_info_nce(m, d, logit_scale):
+#     logits = logit_scale.exp() * m @ d.T
+#     labels = torch.arange(len(m))
+#     ce = torch.nn.functional.cross_entropy
+#     return (ce(logits, labels) + ce(logits.T, labels)) / 2
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

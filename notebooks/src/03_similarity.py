@@ -162,26 +162,30 @@ show_pair([S_shuffled, S_within],
 #
 # Write `my_diagonal_score(S)` from the formula of Section 3 (numpy only). Then use it to answer:
 # which of the three matrices of Section 4 has the highest score? The checker compares your
-# function with `mrdlib.contrastive.diagonal_score` on the learnt matrix and on a random one.
+# function with `mrdlib.contrastive.diagonal_score` on the learnt matrix and on random ones.
 
 # %%
+from mrdlib.course.exercises import attempt, check_diagonal_score
+
+
 def my_diagonal_score(S):
     """(mean of the diagonal - mean off the diagonal) / std off the diagonal."""
     # your code here: a boolean mask of the off-diagonal entries helps
     return 0.0
 
 
-def check_diagonal_score(fn):
-    random = np.random.default_rng(3).normal(size=(12, 12))
-    for name, S in (("learnt", S_learned), ("random", random)):
-        want, got = diagonal_score(S), float(fn(S))
-        if not np.isclose(got, want, rtol=1e-6, atol=1e-9):
-            print(f"not yet: on the {name} matrix expected {want:.4f}, found {got:.4f}")
-            return
-    print("correct: your diagonal score matches mrdlib.contrastive.diagonal_score")
+attempt(check_diagonal_score, my_diagonal_score, S_learned)
 
-
-check_diagonal_score(my_diagonal_score)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_diagonal_score(S):
+#     S = np.asarray(S, dtype=float)
+#     off = S[~np.eye(len(S), dtype=bool)]
+#     return float((np.diag(S).mean() - off.mean()) / off.std())
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

@@ -268,26 +268,29 @@ for T in (12, 14, 16, 18, 20, 22):
 # Write the velocity threshold $T_v$ of clip `i` (24 numbers, m/s): the distance of the last
 # frame's velocity from the mean velocity of the last $N$ frames, clipped to
 # `[config.vel_floor, config.vel_cap]`. The tail velocities are `bank.tail_vel[i]` (8 frames,
-# oldest first). The checker compares with the library.
+# oldest first). The checker compares with the library on random tails.
 
 # %%
+from mrdlib.course.exercises import attempt, check_velocity_threshold
+
+
 def my_velocity_threshold(tail_vel, n_mean, floor, cap):
     # your code here: return a (24,) array
     return None
 
 
-def check_exercise(fn):
-    want = thresholds(bank, config)[1][i]
-    got = fn(bank.tail_vel[i], config.n_mean, config.vel_floor, config.vel_cap)
-    if got is None:
-        print("not attempted yet: return a (24,) array")
-    elif np.shape(got) == (24,) and np.allclose(got, want, atol=1e-6):
-        print("correct: T_v matches the library")
-    else:
-        print("not yet: compare with thresholds(bank, config)[1][i]")
+attempt(check_velocity_threshold, my_velocity_threshold)
 
-
-check_exercise(my_velocity_threshold)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_velocity_threshold(tail_vel, n_mean, floor, cap):
+#     tail = np.asarray(tail_vel, dtype=np.float64)
+#     d = np.linalg.norm(tail[-1] - tail[-n_mean:].mean(axis=0), axis=-1)
+#     return np.clip(d, floor, cap)
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

@@ -196,22 +196,24 @@ print("loaded == saved:", loaded.stats() == pruned.stats(),
 # statistics.
 
 # %%
+from mrdlib.course.exercises import attempt, check_dead_ends
+
+
 def count_dead_ends(src, n_nodes):
     # your code here: return an int
     return None
 
 
-def check_exercise(fn):
-    got = fn(graph.edges.src, len(graph))
-    if got is None:
-        print("not attempted yet: return an int")
-    elif int(got) == before.n_dead_ends:
-        print("correct:", before.n_dead_ends, "dead ends")
-    else:
-        print("not yet: hint, np.bincount(src, minlength=n_nodes)")
+attempt(check_dead_ends, count_dead_ends, graph.edges.src, len(graph))
 
-
-check_exercise(count_dead_ends)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def count_dead_ends(src, n_nodes):
+#     return int((np.bincount(src, minlength=n_nodes) == 0).sum())
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

@@ -272,24 +272,26 @@ print(f"  the song's own dance        {bas(long_song.motion, long_feats):.3f}")
 # `emission_matrix`.
 
 # %%
+from mrdlib.course.exercises import attempt, check_emission
+
+
 def my_emission(music, clips):
     # your code here
     return None
 
 
-def check_exercise(fn):
-    rng = np.random.default_rng(0)
-    m, c = rng.normal(size=(5, 8)), rng.normal(size=(7, 8)) * 3
-    got = fn(m, c)
-    if got is None:
-        print("not attempted yet: return a (W, n) array")
-    elif np.shape(got) == (5, 7) and np.allclose(got, emission_matrix(m, c)):
-        print("correct: your emission matrix matches")
-    else:
-        print("not yet: normalise both sides to unit length first")
+attempt(check_emission, my_emission)
 
-
-check_exercise(my_emission)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_emission(music, clips):
+#     m = music / np.linalg.norm(music, axis=1, keepdims=True)
+#     c = clips / np.linalg.norm(clips, axis=1, keepdims=True)
+#     return 1 - m @ c.T
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

@@ -765,21 +765,25 @@ for label, get in (
 # (a float64 tensor of length $T$). The checker compares it with the library at several $t$.
 
 # %%
+from mrdlib.course.exercises import attempt, check_q_sample
+
+
 def my_q_sample(x0, t, noise):
     # your code here: replace the line below
     return x0
 
 
-def check(fn):
-    g = torch.Generator().manual_seed(1)
-    x, e = torch.randn(2, 8, 151, generator=g), torch.randn(2, 8, 151, generator=g)
-    for t in (0, 8, 500, T - 1):
-        tt = torch.tensor([t, t])
-        if not torch.allclose(fn(x, tt, e).float(), model.schedule.q_sample(x, tt, e), atol=1e-5):
-            return f"not yet: differs from the library at t = {t}"
-    return "correct: your forward process matches q_sample"
+attempt(check_q_sample, my_q_sample, model.schedule)
 
-print(check(my_q_sample))
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def my_q_sample(x0, t, noise):
+#     abar = model.schedule.alphas_cumprod[t].float().view(-1, *([1] * (x0.dim() - 1)))
+#     return abar.sqrt() * x0 + (1 - abar).sqrt() * noise
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

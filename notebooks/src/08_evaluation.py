@@ -646,29 +646,18 @@ display(Markdown("\n".join(parts + [retrieval_line(), stage1_line])))
 # Implement Bailando's BAS for one sequence from its beat times: for every music beat, find the
 # nearest motion beat, score $\exp(-\Delta^2 / 2\sigma^2)$ with $\sigma = 0.05$ s, and average
 # over the music beats. Use music beats before the last motion frame only, as the library does
-# (here they already are). The checker compares your number with `metrics.beat_align_score`.
+# (here they already are). The checker compares your number with the library's on random beats.
 
 # %%
+from mrdlib.course.exercises import attempt, check_bas
+
+
 def my_bas(motion_beats_s, music_beats_s, sigma_s=0.05):
     """Bailando's Beat Align Score from beat times in seconds. Replace the line below."""
     return 0.0
 
 
-def check_exercise():
-    ex_song = world.split("test").items[1]
-    ex_joints = ex_song.motion.joints()
-    ex_music = metrics.music_beats(ex_song.audio, ex_song.sr)
-    ex_music = ex_music[ex_music < (len(ex_joints) - 1) / FPS]
-    expected = metrics.beat_align_score(ex_joints, ex_music, FPS)
-    got = my_bas(metrics.motion_beats(ex_joints, FPS), ex_music)
-    if abs(got - expected) < 1e-9:
-        print("Exercise: correct, your BAS equals the library's.")
-    else:
-        print(f"Exercise: not yet (your function returns {got:.4f}); "
-              "see the equation in section 5.")
-
-
-check_exercise()
+attempt(check_bas, my_bas)
 
 # %% [markdown]
 # <details><summary>Solution</summary>

@@ -353,34 +353,32 @@ plt.show()
 # the beat where the local tempo $60 / (b_{i+1} - b_i)$ changes the most between two
 # consecutive intervals, i.e. the beat $b_{i+1}$ between the intervals $i$ and $i + 1$ whose
 # tempi differ most. A median filter over 5 intervals first makes it robust to the odd missed
-# beat (`scipy.ndimage.median_filter(x, 5, mode="nearest")`). The checker tries a beat grid at
-# 100 BPM that jumps to 140 BPM, with one beat missing, and then the score's beats of the song
-# of section 2.
+# beat (`scipy.ndimage.median_filter(x, 5, mode="nearest")`). The checker tries beat grids
+# that speed up or slow down (100 to 140 BPM, one with a beat missing, ...), and then the
+# score's beats of the song of section 2.
 
 # %%
+from mrdlib.course.exercises import attempt, check_tempo_change
+
+
 def tempo_change_time(beat_times):
     # your code here
     return None
 
 
-def check_exercise(fn):
-    from scipy.ndimage import median_filter
-    grid = np.concatenate([np.arange(0, 30, 0.6), 30 + np.arange(0, 20, 60 / 140)])
-    grid = np.delete(grid, 10)                       # a missed beat
-    got = fn(grid)
-    if got is None:
-        print("not attempted yet: return a time in seconds")
-        return
-    tempo = median_filter(60 / np.diff(score_beats), 5, mode="nearest")
-    expected_song = score_beats[np.argmax(np.abs(np.diff(tempo))) + 1]
-    if abs(got - 30.0) < 0.7 and abs(fn(score_beats) - expected_song) < 1.0:
-        print("correct: the tempo changes at", round(float(fn(score_beats))), "s of the song")
-    else:
-        print(f"not yet: expected about 30 s for the grid, found {got}; median-filter the tempo, "
-              "then take the largest jump")
+attempt(check_tempo_change, tempo_change_time, score_beats)
 
-
-check_exercise(tempo_change_time)
+# %% [markdown]
+# <details><summary>Solution</summary>
+#
+# ```python
+# def tempo_change_time(beat_times):
+#     from scipy.ndimage import median_filter
+#     b = np.asarray(beat_times)
+#     tempo = median_filter(60 / np.diff(b), 5, mode="nearest")
+#     return float(b[np.argmax(np.abs(np.diff(tempo))) + 1])
+# ```
+# </details>
 
 # %% [markdown]
 # ## Summary

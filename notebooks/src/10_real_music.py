@@ -555,63 +555,19 @@ display(Markdown(
 # lasts $60 / \text{bpm}$ seconds of the tempo in force at its start, and the song's beats are
 # every beat that starts **strictly before** `duration_s`. The checker tries a hand-made map, the
 # tempo-change song and the gradual ramp of `tempo_ramp_80_140` (a change on every beat of the
-# ramp), against the truth `gm_music` writes its MIDI from. It first makes sure it rejects four
-# wrong answers.
+# ramp), against the truth `gm_music` writes its MIDI from (`tests/test_exercises.py` makes sure
+# it rejects typical wrong answers).
 
 # %%
+from mrdlib.course.exercises import attempt, check_tempo_map_beats
+
+
 def beats_from_tempo_map(tempo_map, duration_s):
     """Beat times (s), (B,), of a tempo map [(time_s, bpm), ...]. Replace the line below."""
     return None
 
 
-def check_exercise(fn):
-    ramp_spec = gm_music.song_spec("tempo_ramp_80_140")
-    ramp = gm_music.ground_truth(ramp_spec)
-    cases = [
-        ([(0.0, 120.0), (4.0, 60.0)], 8.0, np.r_[np.arange(8) * 0.5, 4.0, 5.0, 6.0, 7.0]),
-        (list(s_tc.tempo_map), s_tc.duration_s - gm_music.LAST_ONSET_S, s_tc.beats_s),
-        (list(ramp.tempo_map), ramp_spec.duration_s - gm_music.LAST_ONSET_S, ramp.beats_s),
-    ]
-
-    def expected(tm, dur):
-        return next(e for t, d, e in cases if t == list(tm) and d == dur)
-
-    def verdict(f):
-        for tm, dur, want in cases:
-            got = f(list(tm), dur)
-            if got is None:
-                return None
-            got = np.asarray(got, dtype=float).ravel()
-            if got.shape != want.shape:
-                return (f"for a map of {len(tm)} entries over {dur:g} s: {got.size} beats, "
-                        f"expected {want.size} (the first at 0, the last strictly before "
-                        f"duration_s)")
-            if not np.allclose(got, want, atol=1e-6):
-                k = int(np.argmax(np.abs(got - want) > 1e-6))
-                return (f"beat {k} at {got[k]:.4f} s, expected {want[k]:.4f} s (is the tempo "
-                        f"of each beat the one in force at its start?)")
-        return "ok"
-
-    wrong = {
-        "one tempo (ignores the changes)": lambda tm, d: np.arange(0, d, 60.0 / tm[0][1]),
-        "a hard-coded answer (the tempo-change song's beats)": lambda tm, d: s_tc.beats_s,
-        "off by one: no beat at 0": lambda tm, d: expected(tm, d)[1:],
-        "off by one: a beat at or after duration_s": lambda tm, d: np.append(
-            expected(tm, d), expected(tm, d)[-1] + 60.0 / tm[-1][1]),
-    }
-    for name, f in wrong.items():
-        assert verdict(f) not in ("ok", None), f"checker accepted a wrong answer: {name}"
-    print(f"checker self-test: all {len(wrong)} wrong answers rejected")
-    v = verdict(fn)
-    if v is None:
-        print("not attempted yet: return an array of beat times in seconds")
-    elif v == "ok":
-        print("correct: your beats equal the MIDI truth on all three tempo maps")
-    else:
-        print("not yet:", v)
-
-
-check_exercise(beats_from_tempo_map)
+attempt(check_tempo_map_beats, beats_from_tempo_map)
 
 # %% [markdown]
 # <details><summary>Solution</summary>
