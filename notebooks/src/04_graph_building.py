@@ -43,7 +43,7 @@ from mrdlib import rotations as rot
 from mrdlib.data import aistpp
 from mrdlib.graph import ClipBank, GraphConfig, algorithm1_pair, build_edges, pair_loop_edges
 from mrdlib.graph.bank import heading_normalised_features
-from mrdlib.graph.edges import forbidden_targets, thresholds
+from mrdlib.graph.edges import forbidden_targets
 from mrdlib.motion import Motion
 from mrdlib.skeleton import SMPL24
 
