@@ -635,3 +635,15 @@ def test_no_warning_when_ffmpeg_rounds_the_duration_up(tmp_path, monkeypatch):
     _force_ffmpeg(monkeypatch)
     y, warned = _load_catching(path)
     assert y.size == 22215 and not warned
+
+
+@pytest.mark.parametrize("dtype", [np.complex64, np.complex128])
+def test_complex_audio_arrays_are_refused_not_truncated_to_their_real_part(dtype):
+    from mrdlib import audio
+    from mrdlib.errors import AudioError
+    from mrdlib.music import Music
+    y = (np.sin(np.linspace(0, 200, 22050)) * (1 + 1j)).astype(dtype)
+    with pytest.raises(AudioError, match=f"found dtype {np.dtype(dtype).name}"):
+        audio.load_audio(y, 22050)
+    with pytest.raises(AudioError, match="expected a numeric array of samples"):
+        Music.load(y, sr=22050)
