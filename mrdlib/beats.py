@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .errors import MrdError
+from .errors import MrdError, check_positive
 
 TIGHTNESS = 100.0             #: alpha of Eq. 3 (librosa's default, EDGE's setting)
 START_BPM = 120.0             #: centre of the tempo prior (librosa's default)
@@ -52,10 +52,7 @@ def _check_envelope(envelope) -> np.ndarray:
 
 
 def _check_fps(fps) -> float:
-    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(fps)) or float(fps) <= 0:
-        raise MrdError(f"beat tracking: expected fps > 0 frames per second, found {fps!r}")
-    return float(fps)
+    return float(check_positive("beat tracking fps", fps, "fps > 0 frames per second"))
 
 
 def estimate_tempo(envelope, fps: float, *, start_bpm: float = START_BPM,

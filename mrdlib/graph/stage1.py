@@ -28,7 +28,6 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from .. import rotations as rot
 from ..audio import BEAT_COLUMN  # noqa: F401 (re-exported)
 from ..audio import SPECTROGRAM_SR as AUDIO_SR_MODEL
 from ..errors import MrdError
@@ -37,7 +36,7 @@ from ..windows import tiling_bounds
 from .bank import ClipBank, l2_normalise, resample_frames
 from .edges import GraphConfig
 from .motion_graph import MotionGraph
-from .retiming import RetimeConfig, Retiming, beat_retime
+from .retiming import RetimeConfig, Retiming, beat_retime, sample_motion
 from .search import beam_search, emission_matrix, top_k_candidates, transition_costs, viterbi
 from .smoothing import SmoothingConfig, StitchResult, stitch
 
@@ -340,13 +339,8 @@ def retime(motion: Motion, n_frames: int, cut: bool) -> tuple[np.ndarray, np.nda
     if L == n_frames or (cut and n_frames < L):
         return motion.rotations[:n_frames], motion.root[:n_frames]
     t = np.linspace(0.0, L - 1, n_frames) if n_frames > 1 else np.zeros(1)
-    i0 = np.floor(t).astype(int)
-    i1 = np.minimum(i0 + 1, L - 1)
-    w = t - i0
-    q = rot.axis_angle_to_quaternion(motion.rotations)
-    qi = rot.slerp(q[i0], q[i1], np.broadcast_to(w[:, None], (n_frames, 24)))
-    root = motion.root[i0] * (1 - w)[:, None] + motion.root[i1] * w[:, None]
-    return rot.quaternion_to_axis_angle(qi), root
+    resampled = sample_motion(motion, t)
+    return resampled.rotations, resampled.root
 
 
 def assemble(graph: MotionGraph, path, windows,
