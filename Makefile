@@ -20,6 +20,7 @@ test: $(STAMP)
 	MRD_FIGURES_DIR=$(CURDIR)/build/figures/cells $(BIN)/python -m pytest -q --nbval notebooks \
 	  --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
 	$(MAKE) slides
+	$(MAKE) nbcheck-matplotlib
 
 lint: $(STAMP)
 	$(BIN)/ruff check --no-cache .

@@ -11,8 +11,9 @@ dynamic tracker's beats) and stage 2 (the course refinement of the latter). Writ
 - ``songs``: one object per song: ``name``, ``bas`` (the course stage 2 against the MIDI's beats,
   Bailando's BAS at 30 fps), ``bas_shift_mean`` / ``bas_shift_std`` (the same dance circularly
   shifted 20 times: its chance level), ``bas_z``, ``energy_corr`` (per-second motion energy
-  against the onset envelope), ``planted_foot_speed_stage1`` / ``_stage2`` (median horizontal
-  speed of planted feet, m/s), ``below_floor_fraction_stage1`` / ``_stage2`` (frames with a joint
+  against the music's loudness, ``mrdlib.loudness``; ``energy_corr_onset`` against the onset
+  envelope, which hardly sees loudness), ``planted_foot_speed_stage1`` / ``_stage2`` (median
+  horizontal speed of planted feet, m/s), ``below_floor_fraction_stage1`` / ``_stage2`` (frames with a joint
   more than 2 cm below the floor), ``beat_f_measure`` / ``beat_f_measure_fixed_tempo`` (mir_eval,
   dynamic and fixed-tempo trackers), and the same BAS figures for ``stage1_paper`` (no
   retiming) and ``stage1`` (retimed) under ``bas_stage1_paper`` etc.;
@@ -59,6 +60,7 @@ def main() -> None:
     from mrdlib import metrics
     from mrdlib.course.pipeline import MotionRAGDiff
     from mrdlib.data import gm_music
+    from mrdlib.loudness import music_loudness
     from mrdlib.metrics.protocols import MetricWarning
     from mrdlib.music import Music
 
@@ -80,11 +82,12 @@ def main() -> None:
             row[f"bas_shift_mean{tag}"] = round(rep.shift_mean, 4)
             row[f"bas_shift_std{tag}"] = round(rep.shift_std, 4)
             row[f"bas_z{tag}"] = round(rep.z, 2)
-        env = music.features[:, 0]
-        row["energy_corr"] = round(metrics.energy_correlation(gen.motion.joints(), FPS, env,
-                                                              FPS), 4)
-        row["energy_corr_stage1"] = round(metrics.energy_correlation(gen.motion_mg.joints(), FPS,
-                                                                     env, FPS), 4)
+        loud, onset = music_loudness(music), music.features[:, 0]
+        for tag, motion in (("", gen.motion), ("_stage1", gen.motion_mg)):
+            row[f"energy_corr{tag}"] = round(metrics.energy_correlation(
+                motion.joints(), FPS, loud, FPS), 4)
+            row[f"energy_corr_onset{tag}"] = round(metrics.energy_correlation(
+                motion.joints(), FPS, onset, FPS), 4)
         for key in ("stage1", "stage2"):
             j = dances[key].joints()
             row[f"planted_foot_speed_{key}"] = round(metrics.planted_foot_speed(j, FPS), 4)

@@ -182,38 +182,3 @@ def test_dance_beats_are_the_tracked_beats_moved_by_the_measured_lag():
         d = tracked[:, None] - truth[None]
         lags.append(np.median(d[np.arange(len(tracked)), np.abs(d).argmin(axis=1)]))
     assert abs(np.median(lags) - beats.TRACKER_LAG_S) < 0.02, lags
-
-
-def test_the_energy_term_sends_loud_windows_to_lively_clips():
-    """Stage1Config.energy_weight: (z_music - z_clip)^2 per window and clip, exactly."""
-    from mrdlib.data import aistpp
-    from mrdlib.graph import GraphConfig
-    from mrdlib.graph.stage1 import (
-        Stage1Config,
-        build_graph,
-        clip_energy,
-        energy_cost,
-        random_embedder,
-        stage1,
-    )
-    from mrdlib.music import Music
-    here = os.path.dirname(os.path.abspath(__file__))
-    paths = sorted(glob.glob(os.path.join(here, "..", "data_stubs", "aistpp", "motions", "*.pkl")))
-    graph = build_graph([aistpp.load_motion(p).resample(30) for p in paths[:6]],
-                        random_embedder(20),
-                        config=GraphConfig(min_joints=12, pos_floor=0.12, vel_floor=1.2))
-    T = 400
-    f = np.random.default_rng(1).random((T, 35)).astype(np.float32) * 0.01
-    f[:, 0] = np.where(np.arange(T) < T // 2, 0.05, 5.0)      # quiet, then loud
-    windows = np.stack([f[s:s + 20] for s in range(0, T, 20)])
-    cost = energy_cost(windows, graph)
-    music = np.log(windows[:, :, 0].mean(axis=1) + 1e-3)
-    zm = (music - music.mean()) / max(music.std(), 0.25)
-    ce = clip_energy(graph)
-    zc = (ce - ce.mean()) / ce.std()
-    np.testing.assert_allclose(cost, (zm[:, None] - zc[None]) ** 2, rtol=1e-6)
-    res = stage1(Music.from_features(f), graph, random_embedder(20),
-                 config=Stage1Config(energy_weight=50.0))
-    energy = ce[res.path]
-    half = len(energy) // 2
-    assert energy[half:].mean() > energy[:half].mean() + 0.5

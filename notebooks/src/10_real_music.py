@@ -56,6 +56,7 @@ from mrdlib.course import report
 from mrdlib.course.pipeline import MotionRAGDiff
 from mrdlib.data import gm_music
 from mrdlib.graph.stage1 import stage1
+from mrdlib.loudness import music_loudness
 from mrdlib.music import Music
 
 mrdlib.setup_notebook()
@@ -443,35 +444,56 @@ display(Markdown("\n".join(lines)))
 #
 # `pop_110_quiet_intro` grows louder in three steps (its dynamics plan, printed in section 1,
 # scales the velocity of every note). `metrics.energy_curves` averages, per second, the
-# dance's mean joint speed (m/s) and the music's onset envelope; `energy_correlation` is their
-# Pearson correlation ($> 0$: the dance moves more where the music is louder or busier). The
-# onset envelope measures change in a log spectrogram, so it grows with loudness less than the
-# level does. Beside the three dances, stage 1 with the energy term `Stage1Config.energy_weight`
-# (ours, off in the tiny profile): it adds $(z_\text{music} - z_\text{clip})^2$ to each
-# emission, music energy against clip energy, both standardised.
+# dance's mean joint speed (m/s) and a music curve; `energy_correlation` is their Pearson
+# correlation ($> 0$: the dance moves more where the music is louder). The music curve is the
+# **loudness** `mrdlib.loudness.loudness_db`, the RMS level of each 1/30 s frame in dB:
+#
+# $$L_t = 10 \log_{10} \frac{1}{|F_t|} \sum_{n \in F_t} y_n^2 \qquad (\text{ours})$$
+#
+# over the samples $F_t$ of frame $t$. The onset envelope (feature column 0) is the other
+# candidate; it measures change in a log spectrogram, a difference of decibels, so it hardly grows
+# when the whole mix gets louder; the table prints both.
+#
+# Beside the three dances, stage 1 with the energy term `Stage1Config.energy_weight` $\lambda$
+# (ours, off in the tiny profile). For window $w$ and clip $c$ it adds to the emission
+#
+# $$\lambda\, e_{wc} = -\lambda\, z_w\, z_{wc} \qquad (\text{ours})$$
+#
+# where $z_w$ is the window's mean loudness standardised over the song (spread at least 3 dB) and
+# $z_{wc}$ the clip's log mean joint speed standardised among the window's 32 best-fitting clips
+# (capped at $\pm 2$): a loud window prefers the livelier of the clips that fit, a quiet one the
+# calmer, and a window of average loudness keeps its emission.
 
 # %%
 QI = "pop_110_quiet_intro"
-env_qi = music[QI].features[:, 0]
+ENERGY_WEIGHT = 0.2
+loud_qi, onset_qi = music_loudness(music[QI]), music[QI].features[:, 0]
 energetic = stage1(music[QI], pipe.graph, pipe.contrastive,
-                   config=dataclasses.replace(cfg_retimed, energy_weight=1.0)).motion_mg
+                   config=dataclasses.replace(cfg_retimed, energy_weight=ENERGY_WEIGHT)).motion_mg
+WITH_TERM = f"stage 1, retimed, energy {ENERGY_WEIGHT:g}"
 energy_dances = {d: dances[QI, d] for d in DANCES}
-energy_dances["stage 1, retimed, energy_weight 1"] = energetic
+energy_dances[WITH_TERM] = energetic
 bar_s = 60.0 / songs[QI].spec.bpm * songs[QI].meter
 sections = [(bar * bar_s, lv) for bar, lv in songs[QI].spec.dynamics]
-curves = {d: metrics.energy_curves(m.joints(), FPS, env_qi, FPS) for d, m in energy_dances.items()}
+curves = {d: metrics.energy_curves(m.joints(), FPS, loud_qi, FPS)
+          for d, m in energy_dances.items()}
+onset_sec = metrics.energy_curves(energetic.joints(), FPS, onset_qi, FPS)[1]
 sec_t = np.arange(len(next(iter(curves.values()))[1])) + 0.5
 edges = [t for t, _ in sections] + [songs[QI].duration_s]
-print(f"{'dance':34s} r(motion, music)   mean motion energy (m/s) per dynamics level")
-print(f"{'':34s} {'':16s} " + "  ".join(f"level {lv:g}" for _, lv in sections))
-corr = {}
+in_level = [(sec_t >= a) & (sec_t < b) for a, b in zip(edges[:-1], edges[1:])]
+print(f"{'dance':32s} r(loudness) r(onset)   mean motion energy (m/s) per dynamics level")
+print(f"{'':32s} {'':21s} " + "  ".join(f"level {lv:g}" for _, lv in sections))
+corr, corr_onset = {}, {}
 for d, (mot, mus) in curves.items():
-    corr[d] = metrics.energy_correlation(energy_dances[d].joints(), FPS, env_qi, FPS)
-    per = [mot[(sec_t >= a) & (sec_t < b)].mean() for a, b in zip(edges[:-1], edges[1:])]
-    print(f"{d:34s} {corr[d]:9.2f} {'':7s}" + "  ".join(f"{p:9.2f}" for p in per))
+    corr[d] = metrics.energy_correlation(energy_dances[d].joints(), FPS, loud_qi, FPS)
+    corr_onset[d] = metrics.energy_correlation(energy_dances[d].joints(), FPS, onset_qi, FPS)
+    print(f"{d:32s} {corr[d]:10.2f} {corr_onset[d]:9.2f} {'':1s}"
+          + "  ".join(f"{mot[m].mean():8.2f}" for m in in_level))
 mus = next(iter(curves.values()))[1]
-print(f"{'music onset energy':34s} {'':16s} " + "  ".join(
-    f"{mus[(sec_t >= a) & (sec_t < b)].mean():9.2f}" for a, b in zip(edges[:-1], edges[1:])))
+print(f"{'music loudness (dB)':32s} {'':21s} " + "  ".join(f"{mus[m].mean():8.1f}"
+                                                            for m in in_level))
+print(f"{'music onset strength':32s} {'':21s} " + "  ".join(f"{onset_sec[m].mean():8.2f}"
+                                                             for m in in_level))
 
 # %%
 fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True)
@@ -480,8 +502,8 @@ for (a, lv), b in zip(sections, edges[1:]):
         axis.axvspan(a, b, color=plt.cm.Greys(0.15 + 0.3 * lv), alpha=0.5, lw=0)
     ax.text((a + b) / 2, 1.02, f"level {lv:g}", ha="center", va="bottom", fontsize=10,
             transform=ax.get_xaxis_transform())
-ax.plot(sec_t, mus, "k.-", lw=1.3, label="music: mean onset strength")
-ax.set(ylabel="onset strength")
+ax.plot(sec_t, mus, "k.-", lw=1.3, label="music: mean loudness")
+ax.set(ylabel="loudness (dB)")
 ax.set_title(f"{QI}: per-second energy (shading: the MIDI's dynamics level)", pad=18)
 ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 for (d, (mot, _)), c in zip(curves.items(), ["tab:orange", "tab:blue", "tab:purple",
@@ -505,6 +527,42 @@ def follows(r):
 
 display(Markdown("\n".join(
     f"- {d}: r = {corr[d]:.2f}, the dance {follows(corr[d])}." for d in corr)))
+
+# %% [markdown]
+# One song shows the mechanism; what the term buys and costs over many songs is a benchmark's
+# job. `python benchmarks/energy.py` sweeps $\lambda$ on the twelve held-out GM songs and on the
+# course world's held-out songs (FID and BAS as in notebook 09), and stores its figures in
+# `benchmarks/results/energy.json`, read here:
+
+# %%
+import json  # noqa: E402
+
+with open(os.path.join(os.path.dirname(mrdlib.__file__), "..", "benchmarks", "results",
+                       "energy.json")) as fh:
+    sweep = json.load(fh)
+print(f"{'weight':>6s} {'source':8s} | GM set: r(loud)   BAS |  course world: r(loud)  FID_k  "
+      f"FID_g    BAS     PFC")
+for e in sweep["sweep"]:
+    r, y = e["real"], e["synthetic"]
+    print(f"{e['weight']:6g} {e['source']:8s} | {r['loudness_corr']:+13.2f} {r['bas']:6.3f} | "
+          f"{y['loudness_corr']:+20.2f} {y['fid_k']:6.2f} {y['fid_g']:6.2f} {y['bas']:6.3f} "
+          f"{y['pfc']:7.4f}")
+gt_r = sweep["ground_truth_loudness_corr"]
+first_03 = next((e for e in sweep["sweep"] if e["source"] == "loudness"
+                 and e["real"]["loudness_corr"] >= 0.3), None)
+base = sweep["sweep"][0]["synthetic"]
+lines = [f"- The course world's own dancers follow the loudness at r = {gt_r:+.2f} "
+         f"(onset envelope: {sweep['ground_truth_onset_corr']:+.2f}); stage 1 without the term at "
+         f"{base['loudness_corr']:+.2f}."]
+if first_03:
+    y = first_03["synthetic"]
+    lines.append(f"- The smallest weight that reaches r >= 0.3 on the GM set on average is "
+                 f"{first_03['weight']:g} (r = {first_03['real']['loudness_corr']:.2f}); there the "
+                 f"course world's FID_k goes from {base['fid_k']:.2f} to {y['fid_k']:.2f}, FID_g "
+                 f"from {base['fid_g']:.2f} to {y['fid_g']:.2f}, BAS from {base['bas']:.3f} to "
+                 f"{y['bas']:.3f} and PFC from {base['pfc']:.4f} to {y['pfc']:.4f}, which is why the "
+                 f"tiny profile leaves the term off.")
+display(Markdown("\n".join(lines)))
 
 # %% [markdown]
 # ## 7. Feet
@@ -631,7 +689,7 @@ display(Markdown("\n".join([
         f"{bas_rows[n, DANCES[2]].z:.1f}" for n in NAMES) + f" (z_max at 120 BPM "
     f"{z120:.2f}).",
     f"- Loudness on {QI}: r = {corr['stage 2']:.2f} for stage 2, "
-    f"{corr['stage 1, retimed, energy_weight 1']:.2f} for stage 1 with the energy term.",
+    f"{corr[WITH_TERM]:.2f} for stage 1 with the energy term at weight {ENERGY_WEIGHT:g}.",
     f"- Feet: planted-foot speed {s1[0]:.3f} m/s (stage 1, retimed) against {s2[0]:.3f} m/s "
     f"(stage 2), mean of the three songs.",
 ])))
