@@ -10,7 +10,10 @@ beats the MIDI file defines with mir_eval. Writes ``benchmarks/results/beats.jso
 - ``songs``: per song ``name``, ``tempo`` (the MIDI's), ``beat_f_measure`` (dynamic tracker; F
   with a 70 ms window), ``beat_cmlt``, ``beat_amlt`` (continuity at the correct metrical level /
   at any allowed level), the same three for ``..._fixed_tempo``, and ``tempo_changes_found``
-  (where the dynamic tempo settles on a new value, seconds and BPM);
+  (where the dynamic tempo settles on a new value, seconds and BPM), ``offbeat_ratio`` (rho of
+  ``mrdlib.beat_phase``: the kick drum's onsets between the tracked beats over those on them; the
+  beats move half a beat above ``PHASE_FLIP_RATIO``) and ``beat_f_measure_no_phase_check`` (the
+  dynamic tracker without that check, the same run);
 - ``mean``: the mean of every score over the songs; ``seconds``: the wall time of each tracker.
 Songs whose ground truth starts at 0 s are scored from 5 s, mir_eval's default (the trackers need
 a few beats to lock on, as listeners do).
@@ -65,11 +68,17 @@ def main() -> None:
             seconds[tracker] += time.perf_counter() - start
             for k, v in scores(song.beats_s, est).items():
                 row[f"beat_{k}{suffix}"] = round(v, 4)
+        row["offbeat_ratio"] = round(float(music._derived.get("offbeat_ratio", 0.0)), 3)
+        unchecked = Music.from_features(music.features).dance_beats("dynamic")
+        row["beat_f_measure_no_phase_check"] = round(scores(song.beats_s, unchecked)
+                                                     ["f_measure"], 4)
         row["tempo_changes_found"] = [[round(t, 1), round(b, 1)] for t, b in
                                       beats.tempo_changes(music.tempo("dynamic"), 30.0)]
         rows.append(row)
         print(f"  {song.name:24s} F {row['beat_f_measure']:.3f} "
-              f"(fixed {row['beat_f_measure_fixed_tempo']:.3f})  AMLt {row['beat_amlt']:.3f} "
+              f"(no phase check {row['beat_f_measure_no_phase_check']:.3f}, rho "
+              f"{row['offbeat_ratio']:.2f}; fixed {row['beat_f_measure_fixed_tempo']:.3f})  "
+              f"AMLt {row['beat_amlt']:.3f} "
               f"(fixed {row['beat_amlt_fixed_tempo']:.3f})", flush=True)
     keys = [k for k in rows[0] if k.startswith("beat_")]
     mean = {k: round(float(np.mean([r[k] for r in rows])), 4) for k in keys}

@@ -148,17 +148,26 @@ class Music:
                 frames = np.flatnonzero(self.features[:, _audio.BEAT_COLUMN] > 0.5)
                 tempo = beats.estimate_tempo(env, _audio.FEATURE_FPS) if env.any() \
                     else np.zeros(1)
+                times = frames / _audio.FEATURE_FPS
             else:
                 frames, tempo = beats.beat_frames(env, _audio.FEATURE_FPS, tracker=tracker)
-            times = np.maximum(frames / _audio.FEATURE_FPS - beats.TRACKER_LAG_S, 0.0)
+                times = frames / _audio.FEATURE_FPS
+                if self.has_audio and len(times) >= 2:   # off-beat lock: the kick drum decides
+                    from .beat_phase import fix_phase, kick_onsets
+                    kicks = kick_onsets(self.pcm, self.sr, _audio.FEATURE_FPS, len(env))
+                    times, rho = fix_phase(times, kicks, _audio.FEATURE_FPS)
+                    self._derived["offbeat_ratio"] = rho
+            times = np.maximum(times - beats.TRACKER_LAG_S, 0.0)
             self._derived[key] = (times, tempo)
         return self._derived[key]
 
     def dance_beats(self, tracker: str = "dynamic") -> np.ndarray:
         """(B,) beat times in seconds from the onset envelope (column 0 of the features):
-        ``"dynamic"`` a local tempo per frame (follows tempo changes), ``"fixed"`` the features'
-        beat column (one tempo per song); both moved earlier by ``beats.TRACKER_LAG_S``, the
-        tracker's measured lag behind the true beats. Cached."""
+        ``"dynamic"`` a local tempo per frame (follows tempo changes), its phase checked against
+        the kick drum when the audio is there (``mrdlib.beat_phase``: beats locked onto the
+        off-beats move half a beat), ``"fixed"`` the features' beat column (one tempo per song,
+        as tracked); both moved earlier by ``beats.TRACKER_LAG_S``, the tracker's measured lag
+        behind the true beats. Cached."""
         return self._tracked(tracker)[0]
 
     def tempo(self, tracker: str = "dynamic") -> np.ndarray:

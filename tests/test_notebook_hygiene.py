@@ -63,3 +63,46 @@ def test_stored_notebooks_match_their_sources():
     r = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "nbtool.py"), "check"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+#: Lecture figures: every stored PNG is written at this resolution or finer (its pHYs chunk).
+MIN_STORED_DPI = 150
+
+
+def stored_png_dpis(nb: dict) -> list:
+    """(cell index, dpi or None) of every image/png output of a notebook."""
+    import base64
+    import io
+
+    from PIL import Image
+    out = []
+    for i, cell in enumerate(nb["cells"]):
+        for o in cell.get("outputs", []):
+            png = o.get("data", {}).get("image/png")
+            if png:
+                im = Image.open(io.BytesIO(base64.b64decode(png)))
+                dpi = im.info.get("dpi")
+                out.append((i, None if dpi is None else float(min(dpi))))
+    return out
+
+
+def test_stored_figures_are_lecture_resolution():
+    low = []
+    for path in NOTEBOOKS:
+        for i, dpi in stored_png_dpis(json.load(open(path))):
+            # pHYs stores pixels per metre: 150 dpi reads back as 149.9994
+            if dpi is None or dpi < MIN_STORED_DPI - 0.01:
+                low.append(f"{os.path.basename(path)} cell {i}: {dpi} dpi")
+    assert not low, low
+
+
+def test_the_dpi_check_sees_a_low_resolution_figure():
+    import base64
+    import io
+
+    from PIL import Image
+    buf = io.BytesIO()
+    Image.new("RGB", (8, 8)).save(buf, format="PNG", dpi=(90, 90))
+    nb = {"cells": [{"outputs": [{"data": {"image/png": base64.b64encode(buf.getvalue())
+                                           .decode()}}]}]}
+    assert stored_png_dpis(nb) == [(0, pytest.approx(90, abs=0.01))]
