@@ -48,7 +48,9 @@ depend on it). It writes:
 Timings are single runs on a shared machine (``load_average_1min`` before and after says how
 shared). ``--quick`` uses a 60 s song instead of 10 minutes, skips the demo, and measures the
 video memory at 0.1, 0.2 and 0.4 minutes at 96 x 72 (a smoke run; it prints, writes nothing).
-``--memory-only`` runs only the video-memory part and updates those keys of the stored JSON.
+``--memory-only`` runs only the video-memory part and updates those keys of the stored JSON;
+``--memory-only --no-video`` runs the same children with ``--no-video`` (the cheap probe of the
+load, fit, generate and exports stages: it prints the figures and writes nothing).
 """
 from __future__ import annotations
 
@@ -170,9 +172,10 @@ class _StagePeaks:
         return wrapped
 
 
-def video_worker(wav: str, out_dir: str, out_json: str, size: str) -> None:
+def video_worker(wav: str, out_dir: str, out_json: str, size: str, video_on: bool = True) -> None:
     """In a fresh process: ``mrd generate WAV --out OUT_DIR --stage 2`` (video on) through
-    ``mrdlib.cli.main``, the panels drawn at ``size`` (WxH); its memory figures to OUT_JSON."""
+    ``mrdlib.cli.main``, the panels drawn at ``size`` (WxH); its memory figures to OUT_JSON.
+    ``video_on=False`` adds ``--no-video`` (the cheap probe: ``exports`` ends with the files)."""
     import memory
     watch = memory._FfmpegPeaks()            # before anything may start a process
     stages = _StagePeaks()
@@ -180,6 +183,7 @@ def video_worker(wav: str, out_dir: str, out_json: str, size: str) -> None:
     from mrdlib import render
     from mrdlib.cli import generate as cli_generate
     from mrdlib.cli import main as mrd_main
+    from mrdlib.course import demo as course_demo
     from mrdlib.course.pipeline import MotionRAGDiff
 
     iter_panels, iter_frames = render.iter_panels, render.iter_frames
@@ -193,11 +197,14 @@ def video_worker(wav: str, out_dir: str, out_json: str, size: str) -> None:
     # write_dance looks these up on mrdlib.render when it runs
     render.iter_panels, render.iter_frames = small_panels, small_frames
     render.write_video = stages.wrap(render.write_video, "video", before="exports")
+    if not video_on:                         # no write_video call: the files end "exports"
+        course_demo.write_dance = stages.wrap(course_demo.write_dance, "exports")
     cli_generate._load_music = stages.wrap(cli_generate._load_music, "load")
     cli_generate._pipeline = stages.wrap(cli_generate._pipeline, "fit")
     MotionRAGDiff.generate = stages.wrap(MotionRAGDiff.generate, "generate")
     t0 = time.perf_counter()
-    rc = mrd_main(["generate", wav, "--out", out_dir, "--stage", "2"])
+    rc = mrd_main(["generate", wav, "--out", out_dir, "--stage", "2"]
+                  + ([] if video_on else ["--no-video"]))
     wall = time.perf_counter() - t0
     stages.mark("publish")
     if rc != 0:
@@ -223,14 +230,16 @@ def video_worker(wav: str, out_dir: str, out_json: str, size: str) -> None:
         json.dump(figures, fh)
 
 
-def run_video_worker(wav: str, work: str, size: tuple, timeout: float | None = None) -> dict:
-    """One fresh child running ``mrd generate`` with the video on ``wav``: its figures, and
-    ``wall_s`` (the child, start to exit)."""
+def run_video_worker(wav: str, work: str, size: tuple, timeout: float | None = None,
+                     video: bool = True) -> dict:
+    """One fresh child running ``mrd generate`` with the video (or ``--no-video``) on ``wav``:
+    its figures, and ``wall_s`` (the child, start to exit)."""
     out_dir, out_json = os.path.join(work, "out"), os.path.join(work, "video_worker.json")
     env = dict(os.environ, MRD_PROGRESS="0")
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--video-worker", wav,
-                           out_dir, out_json, f"{size[0]}x{size[1]}"], cwd=ROOT, env=env,
+                           out_dir, out_json, f"{size[0]}x{size[1]}"]
+                          + ([] if video else ["--no-video"]), cwd=ROOT, env=env,
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                           timeout=timeout)
     wall = time.perf_counter() - t0
@@ -271,8 +280,9 @@ def prepare_models() -> float:
     return time.perf_counter() - t0
 
 
-def video_memory(minutes, size: tuple, work: str, log=print) -> dict:
-    """The ``peak_rss_mb_by_minutes`` family of figures (see the module docstring)."""
+def video_memory(minutes, size: tuple, work: str, log=print, video: bool = True) -> dict:
+    """The ``peak_rss_mb_by_minutes`` family of figures (see the module docstring); with
+    ``video=False`` the same children run ``--no-video`` (a probe: not the stored figure)."""
     import shutil
     prepare_s = prepare_models()
     log(f"  course models ready in {prepare_s:.0f} s", flush=True)
@@ -282,7 +292,7 @@ def video_memory(minutes, size: tuple, work: str, log=print) -> dict:
         for attempt in range(2):
             sub = os.path.join(work, f"video_{_key(m)}min")
             os.makedirs(sub)
-            r = run_video_worker(wav, sub, size)
+            r = run_video_worker(wav, sub, size, video=video)
             shutil.rmtree(sub, ignore_errors=True)   # 30 minutes of outputs: do not pile them up
             fit_s = r["stage_seconds"].get("fit", 0.0)
             if fit_s <= RETRAINED_FIT_S:
@@ -297,7 +307,8 @@ def video_memory(minutes, size: tuple, work: str, log=print) -> dict:
         r.update(minutes=m, python_mb=py_mb, ffmpeg_mb=ff_mb, stage_mb=stage_mb,
                  total_mb=round(py_mb + ff_mb, 1))
         runs[_key(m)] = r
-        log(f"  {m:g} min with video at {size[0]}x{size[1]}: peak {py_mb} + ffmpeg {ff_mb} MiB "
+        what = f"with video at {size[0]}x{size[1]}" if video else "without video"
+        log(f"  {m:g} min {what}: peak {py_mb} + ffmpeg {ff_mb} MiB "
             f"(stages {stage_mb}), {r['wall_s']:.0f} s", flush=True)
     xs = [r["minutes"] for r in runs.values()]
     frames = {k: int(round(r["minutes"] * 60 * 30)) for k, r in runs.items()}
@@ -360,6 +371,9 @@ def main(argv=None) -> int:
     p.add_argument("--memory-only", action="store_true",
                    help="only the video-memory children (updates their keys in the stored JSON)")
     p.add_argument("--no-memory", action="store_true", help="skip the video-memory children")
+    p.add_argument("--no-video", action="store_true",
+                   help="with --memory-only: the children run `mrd generate --no-video` (a cheap "
+                   "probe of the other stages; prints, writes nothing)")
     p.add_argument("--worker", nargs=2, metavar=("WAV", "OUT_JSON"), help=argparse.SUPPRESS)
     p.add_argument("--video-worker", nargs=4, metavar=("WAV", "OUT_DIR", "OUT_JSON", "WxH"),
                    help=argparse.SUPPRESS)
@@ -368,19 +382,21 @@ def main(argv=None) -> int:
         worker(*args.worker)
         return 0
     if args.video_worker:
-        video_worker(*args.video_worker)
+        video_worker(*args.video_worker, video_on=not args.no_video)
         return 0
     minutes = args.minutes or list(QUICK_MINUTES if args.quick else VIDEO_MINUTES)
     size = (tuple(int(v) for v in args.size.lower().split("x")) if args.size
             else QUICK_SIZE if args.quick else VIDEO_SIZE)
     load_before = os.getloadavg()[0]
+    if args.no_video and not args.memory_only:
+        p.error("--no-video goes with --memory-only")
     if args.memory_only:
         with tempfile.TemporaryDirectory(prefix="mrd-bench-pipeline-") as work:
-            figures = video_memory(minutes, size, work)
+            figures = video_memory(minutes, size, work, video=not args.no_video)
         figures["load_average_1min_video"] = [round(load_before, 2),
                                               round(os.getloadavg()[0], 2)]
         print(json.dumps(figures, indent=2))
-        if not args.quick:
+        if not args.quick and not args.no_video:
             stored = os.path.join(HERE, "results", "pipeline.json")
             old = {}
             if os.path.exists(stored):

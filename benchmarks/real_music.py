@@ -13,10 +13,11 @@ dynamic tracker's beats) and stage 2 (the course refinement of the latter). Writ
   shifted 20 times: its chance level), ``bas_z``, ``energy_corr`` (per-second motion energy
   against the music's loudness, ``mrdlib.loudness``; ``energy_corr_onset`` against the onset
   envelope, which hardly sees loudness), ``planted_foot_speed_stage1`` / ``_stage2`` (median
-  horizontal speed of planted feet, m/s), ``below_floor_fraction_stage1`` / ``_stage2`` (frames with a joint
-  more than 2 cm below the floor), ``beat_f_measure`` / ``beat_f_measure_fixed_tempo`` (mir_eval,
-  dynamic and fixed-tempo trackers), and the same BAS figures for ``stage1_paper`` (no
-  retiming) and ``stage1`` (retimed) under ``bas_stage1_paper`` etc.;
+  horizontal speed of planted feet, m/s), ``below_floor_fraction_stage1`` / ``_stage2``
+  (frames with a joint more than 2 cm below the floor), ``beat_f_measure`` /
+  ``beat_f_measure_fixed_tempo`` (mir_eval, dynamic and fixed-tempo trackers), and the same
+  BAS figures for ``stage1_paper`` (no retiming) and ``stage1`` (retimed) under
+  ``bas_stage1_paper`` etc.;
 - ``mean``: the mean of every number over the songs; ``targets``: the issue's criteria and
   whether they hold; ``z_max_periodic``: the largest z a dance locked to strictly periodic beats
   can reach at 120 BPM (a shift by a whole number of periods re-aligns it), for reading ``bas_z``.

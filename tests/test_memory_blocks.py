@@ -130,3 +130,169 @@ def test_features_of_a_long_song_in_blocks_equal_one_call(monkeypatch):
     np.testing.assert_array_equal(blocks[:, others], whole[:, others])
     np.testing.assert_allclose(blocks[:, chroma], whole[:, chroma], atol=1e-5)
     assert whole[:, chroma].std() > 0.05                       # a chroma worth comparing
+
+
+# ---- stage 1's whole-song steps: retiming, its dance beats, stitching -------------------------
+
+def _slerp_whole(motion, f):
+    """The whole-array ``sample_motion`` (every frame's quaternion at once), the reference."""
+    L = len(motion)
+    f = np.clip(np.asarray(f, np.float64), 0.0, L - 1)
+    i0 = np.floor(f).astype(np.int64)
+    i1 = np.minimum(i0 + 1, L - 1)
+    w = f - i0
+    q = rot.axis_angle_to_quaternion(motion.rotations)
+    qi = rot.slerp(q[i0], q[i1], np.broadcast_to(w[:, None], (len(f), q.shape[1])))
+    root = motion.root[i0] * (1 - w)[:, None] + motion.root[i1] * w[:, None]
+    return rot.quaternion_to_axis_angle(qi), root
+
+
+@pytest.mark.parametrize("n", [1, 6, 7, 8, 13, 14, 15, 22, 53, 54])
+def test_sample_motion_in_blocks_equals_the_whole_array(motion, n, monkeypatch):
+    """Blocks of 7 output frames (lengths on, one under and one over a block border), warped
+    (rate < 1 and > 1), backwards and repeated frames: the same bytes as all frames at once."""
+    from mrdlib.graph.retiming import sample_motion
+    rng = np.random.default_rng(n)
+    warps = [np.linspace(0, len(motion) - 1, n),                         # slower or faster
+             np.sort(rng.uniform(0, len(motion) - 1, n)),
+             rng.uniform(-2, len(motion) + 2, n),                        # any order, clipped
+             np.full(n, 17.25)]
+    for f in warps:
+        ref_rot, ref_root = _slerp_whole(motion, f)
+        for block in (10**9, 7, 1):
+            monkeypatch.setattr(rot, "BLOCK", block)
+            got = sample_motion(motion, f)
+            np.testing.assert_array_equal(got.rotations, ref_rot, err_msg=f"BLOCK {block}")
+            np.testing.assert_array_equal(got.root, ref_root, err_msg=f"BLOCK {block}")
+
+
+@pytest.mark.parametrize("T", [2, 3, 7, 8, 9, 15, 16, 53])
+def test_dance_beats_in_blocks_equal_motion_beats_of_all_joints(T, monkeypatch):
+    """Joint speed from FK a block of frames at a time (each block reads the next block's first
+    frame): the beats of ``metrics.motion_beats(motion.joints())`` exactly, every variant."""
+    from mrdlib.graph.retiming import dance_beats
+    from mrdlib.metrics.beats import motion_beats
+    rng = np.random.default_rng(T)
+    m = Motion(rng.normal(size=(T, 24, 3)) * 0.5, rng.normal(size=(T, 3)) * 0.1, 30)
+    for variant in ("bailando", "fact", "lodge"):
+        ref = motion_beats(m.joints(), 30.0, variant)
+        for block in (10**9, 7, 1):
+            monkeypatch.setattr(rot, "BLOCK", block)
+            np.testing.assert_array_equal(dance_beats(m, variant), ref,
+                                          err_msg=f"{variant}, BLOCK {block}")
+    if T >= 15:                                                # beats worth comparing
+        assert len(motion_beats(m.joints(), 30.0)) > 0
+        assert len(motion_beats(m.joints(), 30.0, "fact")) > 0
+
+
+def test_beat_retime_uses_the_blockwise_dance_beats(monkeypatch):
+    from mrdlib.graph import retiming
+    from mrdlib.metrics.beats import motion_beats
+    rng = np.random.default_rng(9)
+    m = Motion(rng.normal(size=(40, 24, 3)) * 0.3, rng.normal(size=(40, 3)) * 0.1, 30)
+    music = np.arange(0.2, 1.3, 0.25)
+    monkeypatch.setattr(rot, "BLOCK", 7)
+    a, ra = retiming.beat_retime(m, music)
+    b, rb = retiming.beat_retime(m, music, dance_beats_s=motion_beats(m.joints(), 30.0))
+    np.testing.assert_array_equal(a.rotations, b.rotations)
+    np.testing.assert_array_equal(ra.source_frames, rb.source_frames)
+
+
+def _stitch_whole(segments, natural, fps, config):
+    """The list-and-concatenate stitcher (every segment kept, then one copy), the reference."""
+    from mrdlib.graph import smoothing as S
+    segs = [(np.asarray(s[0], np.float64), np.asarray(s[1], np.float64)) for s in segments]
+    natural = np.asarray(natural, bool).copy()
+    natural[0] = True
+    n_blend = config.blend_frames(fps)
+    out_rot, out_root, transform = [], [], S.RootTransform()
+    for k, (r, p) in enumerate(segs):
+        if k > 0 and not natural[k]:
+            prev_r, prev_p = out_rot[-1], out_root[-1]
+            if config.align_root:
+                transform = S.alignment_to(prev_r, prev_p, r, p)
+            r, p = transform.apply(r, p)
+            if config.method == "offset":
+                r, p = S.smooth_offset(prev_r, prev_p, r, p, n_blend)
+            elif config.method == "crossfade":
+                r, p = S.smooth_crossfade(prev_r, prev_p, r, p, n_blend)
+        elif k > 0:
+            r, p = transform.apply(r, p)
+        out_rot.append(r)
+        out_root.append(p)
+    return np.concatenate(out_rot), np.concatenate(out_root)
+
+
+@pytest.mark.parametrize("method", ["offset", "crossfade", "none"])
+def test_stitch_one_segment_at_a_time_equals_the_whole_list(method):
+    """Segments of 1, 2, 6, 7, 8 ... frames (shorter and longer than the blend), natural and
+    synthetic seams: the streamed stitch (a generator, one output array) gives the bytes of
+    keeping every segment and concatenating them."""
+    from mrdlib.graph.smoothing import SmoothingConfig, stitch, stitch_stream
+    rng = np.random.default_rng(4)
+    lengths = [7, 1, 8, 6, 2, 13, 7, 9, 1, 1, 15]
+    segs = [(rng.normal(size=(n, 24, 3)) * 0.5, rng.normal(size=(n, 3))) for n in lengths]
+    natural = [True, False, True, False, False, True, False, True, False, True, False]
+    for cfg in (SmoothingConfig(method=method), SmoothingConfig(method=method, blend_s=0.1,
+                                                                align_root=False)):
+        ref_rot, ref_root = _stitch_whole(segs, natural, 30, cfg)
+        streamed = stitch_stream((s for s in segs), lengths, natural, 30, cfg)
+        listed = stitch(segs, natural, 30, cfg)
+        for got in (streamed, listed):
+            np.testing.assert_array_equal(got.motion.rotations, ref_rot)
+            np.testing.assert_array_equal(got.motion.root, ref_root)
+            np.testing.assert_array_equal(got.starts, np.cumsum([0] + lengths[:-1]))
+            assert got.natural[0] and list(got.natural[1:]) == natural[1:]
+
+
+def test_stitch_stream_refuses_segments_that_disagree_with_their_lengths():
+    from mrdlib.errors import MrdError
+    from mrdlib.graph.smoothing import stitch_stream
+    seg = (np.zeros((5, 24, 3)), np.zeros((5, 3)))
+    with pytest.raises(MrdError, match="expected 6 frames"):
+        stitch_stream(iter([seg]), [6], [True])
+    with pytest.raises(MrdError, match="expected 2 segments, found 1"):
+        stitch_stream(iter([seg]), [5, 5], [True, False])
+    with pytest.raises(MrdError, match="expected 1 segments, found more"):
+        stitch_stream(iter([seg, seg]), [5], [True])
+
+
+def _traced_peak(fn):
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        out = fn()
+        return out, tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+
+
+def test_stage1_whole_song_steps_hold_the_output_and_one_block(monkeypatch):
+    """Peak memory beyond the (T, 24, 3) float64 result grows by under 120 bytes a frame (a few
+    (T,) arrays, the result's finiteness check), not by copies of the song: the whole-array
+    versions held quaternions of every frame (768 bytes a frame each), the joints (576), or every
+    segment (here each a copy, as a retimed clip is) beside the concatenated result (600)."""
+    from mrdlib.graph.retiming import dance_beats, sample_motion
+    from mrdlib.graph.smoothing import stitch_stream
+    monkeypatch.setattr(rot, "BLOCK", 256)
+
+    def steps(T):
+        rng = np.random.default_rng(1)
+        m = Motion(rng.normal(size=(T, 24, 3)) * 0.4, rng.normal(size=(T, 3)), 30)
+        lengths = [min(T, a + 40) - a for a in range(0, T, 40)]
+        segs = (m.crop(a, a + n).copy() for a, n in zip(range(0, T, 40), lengths))
+        natural = [True] + [False] * (len(lengths) - 1)
+        result = T * (24 * 3 + 3) * 8
+        return {"sample_motion": (lambda: sample_motion(m, np.linspace(0, T - 1, T)), result),
+                "dance_beats": (lambda: dance_beats(m), 0),
+                "stitch_stream": (lambda: stitch_stream(segs, lengths, natural, 30), result)}
+
+    for fn, _ in steps(300).values():                 # imports and first-call caches
+        fn()
+    small, large = steps(4000), steps(12000)
+    for name in small:
+        extra = [_traced_peak(fn)[1] - result for fn, result in (small[name], large[name])]
+        per_frame = (extra[1] - extra[0]) / 8000
+        assert per_frame < 120, (name, extra, per_frame)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..errors import MrdError
-from ..motion import Motion
+from ..motion import Motion, frame_blocks
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,10 @@ def warp_frames(anchors_out, anchors_src, n_frames: int, fps: float) -> np.ndarr
 
 
 def sample_motion(motion: Motion, source_frames) -> Motion:
-    """``motion`` shown at fractional frames (T',): rotations slerped, root interpolated."""
+    """``motion`` shown at fractional frames (T',): rotations slerped, root interpolated.
+    Done a block of ``rotations.BLOCK`` output frames at a time (the quaternions of only the
+    frames a block reads): the same values as all frames at once, in memory that does not grow
+    with the song."""
     f = np.asarray(source_frames, np.float64)
     L = len(motion)
     if L == 0 or f.ndim != 1 or not np.isfinite(f).all():
@@ -161,11 +164,45 @@ def sample_motion(motion: Motion, source_frames) -> Motion:
     i0 = np.floor(f).astype(np.int64)
     i1 = np.minimum(i0 + 1, L - 1)
     w = f - i0
-    q = rot.axis_angle_to_quaternion(motion.rotations)
     J = motion.rotations.shape[1]
-    qi = rot.slerp(q[i0], q[i1], np.broadcast_to(w[:, None], (len(f), J)))
-    root = motion.root[i0] * (1 - w)[:, None] + motion.root[i1] * w[:, None]
-    return Motion(rot.quaternion_to_axis_angle(qi), root, motion.fps)
+    rotations = np.empty((len(f), J, 3), np.float64)
+    root = np.empty((len(f), 3), np.float64)
+    for a, b in frame_blocks(len(f)):
+        j0, j1, wb = i0[a:b], i1[a:b], w[a:b]
+        q0 = rot.axis_angle_to_quaternion(motion.rotations[j0])
+        q1 = rot.axis_angle_to_quaternion(motion.rotations[j1])
+        qi = rot.slerp(q0, q1, np.broadcast_to(wb[:, None], (b - a, J)))
+        rotations[a:b] = rot.quaternion_to_axis_angle(qi)
+        root[a:b] = motion.root[j0] * (1 - wb)[:, None] + motion.root[j1] * wb[:, None]
+    return Motion(rotations, root, motion.fps)
+
+
+def dance_beats(motion: Motion, variant: str = "bailando") -> np.ndarray:
+    """``mrdlib.metrics.motion_beats(motion.joints(), motion.fps, variant)`` (the same values)
+    with the joint speed computed a block of frames at a time: FK of ``rotations.BLOCK + 1``
+    frames, never the (T, 24, 3) joints of the whole song."""
+    from scipy.ndimage import gaussian_filter1d
+    from scipy.signal import argrelextrema
+
+    from ..errors import check_positive
+    from ..metrics.beats import _FPS, get_variant
+    from ..skeleton import forward_kinematics
+    fps = float(motion.fps)
+    check_positive("motion_beats fps", fps, _FPS)
+    v = get_variant(variant)
+    T = len(motion)
+    speed = np.empty(max(T - 1, 0), np.float64)                   # speed[t] = P[t+1] - P[t]
+    for a, b in frame_blocks(len(speed)):
+        P = forward_kinematics(motion.rotations[a:b + 1], motion.root[a:b + 1])
+        speed[a:b] = np.linalg.norm(P[1:] - P[:-1], axis=-1).mean(axis=1)
+    if len(speed) and v.smoothing_s > 0:
+        speed = gaussian_filter1d(speed, sigma=v.smoothing_s * fps)
+    if v.speed_at_end:
+        speed = np.concatenate([[0.0], speed])
+    if len(speed) < 3:
+        return np.zeros(0)
+    order = max(1, int(round(v.order_s * fps)))
+    return argrelextrema(speed, np.less, order=order)[0] / fps
 
 
 def beat_retime(motion: Motion, music_beats_s, config: RetimeConfig | None = None,
@@ -175,13 +212,12 @@ def beat_retime(motion: Motion, music_beats_s, config: RetimeConfig | None = Non
     ``dance_beats_s``: the dance's beats (default: the strict local minima of its joint speed,
     ``mrdlib.metrics.motion_beats``, the beats BAS scores). The output has ``len(motion)`` frames.
     """
-    from ..metrics.beats import motion_beats
     T, fps = len(motion), float(motion.fps)
     if T < 2:
         frames = np.zeros(T)
         return motion, Retiming(np.zeros(1), np.zeros(1), frames, 0, 0)
     if dance_beats_s is None:
-        dance_beats_s = motion_beats(motion.joints(), fps)
+        dance_beats_s = dance_beats(motion)          # = motion_beats(motion.joints(), fps)
     D = (T - 1) / fps
     out, src, matched = beat_anchors(music_beats_s, dance_beats_s, D, config)
     frames = warp_frames(out, src, T, fps)

@@ -190,20 +190,51 @@ def stitch(segments, natural, fps: float = MODEL_FPS,
     natural: (S,) bool, ``natural[k]`` says segment k continues segment k-1 in its take
              (``natural[0]`` is ignored).
     """
-    config = config or SmoothingConfig()
-    segs = [(np.asarray(s.rotations), np.asarray(s.root)) if isinstance(s, Motion)
-            else (np.asarray(s[0], np.float64), np.asarray(s[1], np.float64)) for s in segments]
-    natural = np.asarray(natural, bool).copy()
-    if len(segs) == 0 or len(natural) != len(segs):
+    segments = list(segments)
+    natural = np.asarray(natural, bool)
+    if len(segments) == 0 or len(natural) != len(segments):
         raise MrdError(f"stitch: expected >= 1 segments and one natural flag per segment, found "
-                       f"{len(segs)} segments and {len(natural)} flags")
+                       f"{len(segments)} segments and {len(natural)} flags")
+    lengths = [len(s.rotations) if isinstance(s, Motion) else len(s[0]) for s in segments]
+    return stitch_stream(iter(segments), lengths, natural, fps, config)
+
+
+def _segment_arrays(s) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(s, Motion):
+        return np.asarray(s.rotations), np.asarray(s.root)
+    return np.asarray(s[0], np.float64), np.asarray(s[1], np.float64)
+
+
+def stitch_stream(segments, lengths, natural, fps: float = MODEL_FPS,
+                  config: SmoothingConfig | None = None) -> StitchResult:
+    """``stitch`` of segments made one at a time: ``segments`` an iterable (e.g. a generator)
+    of ``Motion`` or ``(rotations, root)`` of ``lengths`` (S,) frames. Each segment is aligned,
+    smoothed and written into the one output array as it comes, so memory holds the output and
+    one segment, not every segment and a concatenated copy (the same bytes as ``stitch``)."""
+    config = config or SmoothingConfig()
+    lengths = np.asarray(lengths, np.int64)
+    natural = np.asarray(natural, bool).copy()
+    if len(lengths) == 0 or len(natural) != len(lengths):
+        raise MrdError(f"stitch: expected >= 1 segments and one natural flag per segment, found "
+                       f"{len(lengths)} segments and {len(natural)} flags")
     natural[0] = True
     n_blend = config.blend_frames(fps)
-    out_rot, out_root = [], []
+    starts = np.zeros(len(lengths), np.int64)
+    starts[1:] = np.cumsum(lengths[:-1])
+    total = int(lengths.sum())
+    out_rot = out_root = None
     transform = RootTransform()
-    for k, (r, p) in enumerate(segs):
+    k, end = -1, 0
+    for k, seg in enumerate(segments):
+        if k >= len(lengths):
+            raise MrdError(f"stitch: expected {len(lengths)} segments, found more")
+        r, p = _segment_arrays(seg)
+        if len(r) != lengths[k] or len(p) != lengths[k]:
+            raise MrdError(f"stitch: segment {k}: expected {lengths[k]} frames, found "
+                           f"{len(r)} rotations and {len(p)} root positions")
         if k > 0 and not natural[k]:
-            prev_r, prev_p = out_rot[-1], out_root[-1]
+            prev = slice(int(starts[k - 1]), end)
+            prev_r, prev_p = out_rot[prev], out_root[prev]
             if config.align_root:
                 transform = alignment_to(prev_r, prev_p, r, p)
             r, p = transform.apply(r, p)
@@ -213,11 +244,16 @@ def stitch(segments, natural, fps: float = MODEL_FPS,
                 r, p = smooth_crossfade(prev_r, prev_p, r, p, n_blend)
         elif k > 0:
             r, p = transform.apply(r, p)  # the previous clip's transform: the seam is as recorded
-        out_rot.append(r)
-        out_root.append(p)
-    starts = np.cumsum([0] + [len(r) for r in out_rot[:-1]])
-    motion = Motion(np.concatenate(out_rot), np.concatenate(out_root), fps)
-    return StitchResult(motion, starts.astype(np.int64), natural)
+        if out_rot is None:                                  # segments are float64 here
+            out_rot = np.empty((total,) + r.shape[1:], np.float64)
+            out_root = np.empty((total,) + p.shape[1:], np.float64)
+        end = int(starts[k]) + len(r)
+        out_rot[starts[k]:end] = r
+        out_root[starts[k]:end] = p
+    if k + 1 != len(lengths):
+        raise MrdError(f"stitch: expected {len(lengths)} segments, found {k + 1}")
+    motion = Motion(out_rot, out_root, fps)
+    return StitchResult(motion, starts, natural)
 
 
 # ---- the seam measure ---------------------------------------------------------------------------

@@ -38,7 +38,7 @@ from .edges import GraphConfig
 from .motion_graph import MotionGraph
 from .retiming import RetimeConfig, Retiming, beat_retime, sample_motion
 from .search import beam_search, emission_matrix, top_k_candidates, transition_costs, viterbi
-from .smoothing import SmoothingConfig, StitchResult, stitch
+from .smoothing import SmoothingConfig, StitchResult, stitch, stitch_stream  # noqa: F401
 
 # ---- music windows ------------------------------------------------------------------------------
 
@@ -139,7 +139,12 @@ def motion_speed(vectors: np.ndarray) -> np.ndarray:
     return np.concatenate([sp, sp[:, -1:]], axis=1)
 
 
-ENERGY_SPREAD_FLOOR = 0.25    #: log units: a song steadier than this is not stretched to fit
+#: Spread floors of the music energy's standardisation (Stage1Config.energy_weight): a song
+#: steadier than this (loudness in dB, onset energy in log units) is not stretched to fit.
+ENERGY_SPREAD_FLOOR = {"loudness": 3.0, "onset": 0.25}
+#: |z| of a clip's energy among a window's candidates is capped here (one outlier clip cannot
+#: take every loud window).
+ENERGY_Z_CAP = 2.0
 
 
 def _standardised(x: np.ndarray, floor: float = 0.0) -> np.ndarray:
@@ -156,12 +161,47 @@ def clip_energy(graph: MotionGraph) -> np.ndarray:
     return cached
 
 
-def energy_cost(window_features: np.ndarray, graph: MotionGraph) -> np.ndarray:
-    """(W, n) squared difference of standardised music and motion energy (see Stage1Config)."""
-    music = np.log(np.maximum(window_features[:, :, 0], 0).mean(axis=1) + 1e-3)   # (W,)
-    zm = _standardised(music, ENERGY_SPREAD_FLOOR)
-    zc = _standardised(clip_energy(graph))
-    return (zm[:, None] - zc[None, :]) ** 2
+def window_energy(music, bounds: np.ndarray, source: str = "loudness") -> tuple[np.ndarray, str]:
+    """((W,) music energy of each window ``bounds`` (W, 2) [start, stop) frames, the source
+    used): "loudness" the mean RMS level in dB (``mrdlib.loudness``), "onset" the log mean onset
+    envelope (feature column 0). Music without audio has no loudness: "onset" is used instead,
+    with a warning."""
+    from ..loudness import music_loudness
+    if source not in ENERGY_SPREAD_FLOOR:
+        raise MrdError(f"stage1 energy source: expected one of {sorted(ENERGY_SPREAD_FLOOR)}, "
+                       f"found {source!r}")
+    if source == "loudness" and not music.has_audio:
+        warnings.warn(f"{music.source}: no audio samples, so stage 1's energy term reads the onset "
+                      f"envelope instead of the loudness", stacklevel=3)
+        source = "onset"
+    if source == "loudness":
+        curve = music_loudness(music).astype(np.float64)
+    else:
+        curve = np.maximum(music.features[:, 0].astype(np.float64), 0.0)
+    csum = np.concatenate([[0.0], np.cumsum(curve)])
+    s, e = bounds[:, 0], np.minimum(bounds[:, 1], len(curve))
+    means = (csum[e] - csum[s]) / np.maximum(e - s, 1)
+    return (means if source == "loudness" else np.log(means + 1e-3)), source
+
+
+def energy_cost(music_energy: np.ndarray, emission: np.ndarray, graph: MotionGraph, *,
+                candidates: int = 32, floor: float = 0.0) -> np.ndarray:
+    """(W, n) energy term of the emission (see Stage1Config): ``-z_w * z_wc``.
+
+    z_w: window w's ``music_energy`` (W,) standardised over the song (spread at least
+    ``floor``). z_wc: clip c's ``clip_energy`` standardised by the mean and std of the energies
+    of window w's ``candidates`` clips of lowest ``emission`` (W, n), capped at +-ENERGY_Z_CAP.
+    So among the clips that already fit the music, a loud window prefers the livelier ones and a
+    quiet window the calmer ones, and a window of average energy is left as it was (its term is
+    0): the term reorders the candidates and does not pull every window to the graph's average
+    clip."""
+    zm = _standardised(np.asarray(music_energy, np.float64), floor)          # (W,)
+    ce = clip_energy(graph)
+    m = int(min(max(candidates, 2), emission.shape[1]))
+    top = np.argpartition(emission, m - 1, axis=1)[:, :m]                   # (W, m)
+    mu, sd = ce[top].mean(axis=1), np.maximum(ce[top].std(axis=1), 1e-3)
+    zc = np.clip((ce[None, :] - mu[:, None]) / sd[:, None], -ENERGY_Z_CAP, ENERGY_Z_CAP)
+    return -zm[:, None] * zc
 
 
 def beat_embedder(window: int, sigma_s: float = 1 / 12) -> Embedder:
@@ -247,11 +287,12 @@ class Stage1Config:
     search: "viterbi" (exact) or "beam" (TANGO's repetition penalty). penalty: per synthetic edge
     (TANGO: 0.1); continuity_weight: times the edge's continuity cost; beam_width (TANGO ~16);
     repetition: the penalty's factor (0.1 exp(visits)); top_k: candidates per window for stage 2.
-    energy_weight: adds ``energy_weight * (z_music - z_clip)^2`` to every emission: the window's
-    music energy (log mean onset strength, standardised over the song, spread floored at
-    ``ENERGY_SPREAD_FLOOR``) against the clip's motion energy (log mean joint speed, standardised
-    over the graph), so loud passages retrieve lively clips and quiet ones calm clips (ours; 0 =
-    the paper's emission).
+    energy_weight: adds ``energy_weight * energy_cost`` to every emission (ours; 0 = the paper's
+    emission): ``-z_w z_wc``, the window's music energy (``energy_source``: "loudness", the mean
+    RMS level in dB, or "onset", the log mean onset envelope; standardised over the song, spread
+    floored at ``ENERGY_SPREAD_FLOOR``) times the clip's motion energy (log mean joint speed)
+    standardised among the window's ``energy_candidates`` best-fitting clips, so loud passages
+    pick the livelier of the clips that fit and quiet ones the calmer.
     retime: warp the stitched dance so its kinematic beats land on the music's beats
     (``retiming.RetimeConfig``; None = as retrieved, the paper's stage 1), on the beats of
     ``beat_tracker`` ("dynamic": a local tempo per frame, "fixed": the features' beat column).
@@ -265,6 +306,8 @@ class Stage1Config:
     top_k: int = 4
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     energy_weight: float = 0.0
+    energy_source: str = "loudness"
+    energy_candidates: int = 32
     retime: RetimeConfig | None = None
     beat_tracker: str = "dynamic"
 
@@ -272,6 +315,12 @@ class Stage1Config:
         if self.search not in ("viterbi", "beam"):
             raise MrdError(f"Stage1Config.search: expected 'viterbi' or 'beam', "
                            f"found {self.search!r}")
+        if self.energy_source not in ENERGY_SPREAD_FLOOR:
+            raise MrdError(f"Stage1Config.energy_source: expected one of "
+                           f"{sorted(ENERGY_SPREAD_FLOOR)}, found {self.energy_source!r}")
+        if not (isinstance(self.energy_candidates, int) and self.energy_candidates >= 2):
+            raise MrdError(f"Stage1Config.energy_candidates: expected an int >= 2, found "
+                           f"{self.energy_candidates!r}")
         if self.beat_tracker not in ("fixed", "dynamic"):
             raise MrdError(f"Stage1Config.beat_tracker: expected 'fixed' or 'dynamic', "
                            f"found {self.beat_tracker!r}")
@@ -392,8 +441,10 @@ def assemble(graph: MotionGraph, path, windows,
     nat_next = graph.natural_next()
     natural = np.r_[True, nat_next[path[:-1]] == path[1:]]
     cut = graph.bank.segmentation == "fixed"
-    segs = [retime(graph.bank.clip_motion(c), int(e - s), cut) for c, (s, e) in zip(clips, windows)]
-    return stitch(segs, natural, MODEL_FPS, config)
+    lengths = [int(e - s) for s, e in windows]
+    # one clip at a time (a generator): memory holds the stitched dance and one clip
+    segs = (retime(graph.bank.clip_motion(c), n, cut) for c, n in zip(clips, lengths))
+    return stitch_stream(segs, lengths, natural, MODEL_FPS, config)
 
 
 def stage1(music, graph, model_or_embedder, *, sr: int | None = None,
@@ -432,7 +483,10 @@ def stage1(music, graph, model_or_embedder, *, sr: int | None = None,
                             beats_per_window=bpw, audio=audio, sr=AUDIO_SR_MODEL)
     emission = emission_matrix(emb.music(windows), graph.emb)                  # (W, n)
     if config.energy_weight:
-        emission = emission + config.energy_weight * energy_cost(windows.features, graph)
+        energy, source = window_energy(music, windows.bounds, config.energy_source)
+        emission = emission + config.energy_weight * energy_cost(
+            energy, emission, graph, candidates=config.energy_candidates,
+            floor=ENERGY_SPREAD_FLOOR[source])
     trans = transition_costs(graph.edges, config.penalty, config.continuity_weight)
     if config.search == "viterbi":
         res = viterbi(emission, graph.edges, trans)

@@ -284,9 +284,11 @@ print(f"  the song's own dance        {bas(long_song.motion, long_feats):.3f}")
 #   embeddings, and on new music the dance then hits the beats barely more often than chance.
 #   *Measured:* section 8 prints BAS of both kinds of clips against a random walk; notebook 10
 #   measures the retiming on music the course never saw.
-# - **Energy term.** *Paper:* has none. *Here:* an optional music-energy against motion-energy term
-#   in the emission (`energy_weight`, ours), off in every profile. *Why:* kept for experiments.
-#   *Measured:* notebook 10 (its box) discusses it.
+# - **Energy term.** *Paper:* has none. *Here:* an optional term in the emission that lets loud
+#   windows prefer the livelier of the clips that fit and quiet ones the calmer (`energy_weight`,
+#   ours), off in every profile. *Why:* on real music the retrieved dance ignores the loudness;
+#   the term costs the course world's BAS and foot contact. *Measured:* notebook 10, section 6,
+#   and `benchmarks/energy.py`.
 #
 # </div>
 

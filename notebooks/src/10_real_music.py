@@ -611,9 +611,11 @@ display(Markdown(
 #   *Measured:* section 4 prints each song's warp, section 5 the BAS of each dance against its
 #   shift control.
 # - **Beats.** *Paper:* its features, beat condition and BAS use librosa's fixed-tempo tracker.
-#   *Here:* the same tracker (`fixed` here) beside the dynamic one, scored against exact MIDI
-#   beats. *Why:* a tempo change defeats a single tempo per song. *Measured:* section 2 prints each
-#   tracker's F-measure.
+#   *Here:* the same tracker (`fixed` here) beside the dynamic one, whose beats also move half a
+#   beat when the kick drum sits between them (`mrdlib.beat_phase`, ours), scored against exact
+#   MIDI beats. *Why:* a tempo change defeats a single tempo per song, and off-beat hi-hats pull
+#   the tracker onto the off-beats. *Measured:* section 2 prints each tracker's F-measure;
+#   `benchmarks/beats.py` the phase check's ratio per song.
 # - **Evaluation.** *Paper:* reports BAS alone. *Here:* BAS beside the shift control, the energy
 #   correlation and the foot checks of sections 5 to 7 (ours). *Why:* a BAS on periodic music says
 #   little without a control (section 5). *Measured:* sections 5 to 7.
