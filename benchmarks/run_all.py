@@ -3,6 +3,10 @@
     python benchmarks/run_all.py            # run all, then write RESULTS.md
     python benchmarks/run_all.py --collect  # only rewrite RESULTS.md from the stored JSON files
     python benchmarks/run_all.py graph metrics
+    python benchmarks/run_all.py startup    # the fixed CPU cost of `mrd --help` / `mrd generate`
+
+Every ``benchmarks/*.py`` not starting with ``_`` is a benchmark (``startup`` included) and writes
+``benchmarks/results/<name>.json``.
 """
 from __future__ import annotations
 

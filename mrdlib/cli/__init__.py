@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -148,6 +149,46 @@ def bound_heap_growth() -> bool:
         bool(mallopt(M_TRIM_THRESHOLD, MMAP_THRESHOLD))
 
 
+#: The cyclic garbage collector's first-generation threshold while a command runs (Python's
+#: default is 700 allocations). A command imports torch, librosa, scipy and pyrender: about a
+#: million long-lived objects, which the default threshold has the collector traverse over and
+#: over, finding nothing to free (measured: 0.6 of the 5 CPU-s of a 3 s `mrd generate`). At 10,000
+#: it runs 14x less often; cyclic garbage waits for at most that many allocations.
+GC_THRESHOLD = 10_000
+
+
+@contextlib.contextmanager
+def fewer_collections(threshold: int = GC_THRESHOLD):
+    """Raise the collector's first threshold to ``threshold`` (never lower it) for the block;
+    the previous thresholds come back afterwards (``main`` runs in-process in tests)."""
+    import gc
+    before = gc.get_threshold()
+    gc.set_threshold(max(before[0], threshold), *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
+
+
+_EXIT: dict = {}         # "freeze": the atexit hook is registered
+
+
+def cheap_exit() -> None:
+    """Have ``gc.freeze()`` run at interpreter exit (once per process, whoever calls ``main``).
+
+    Python's shutdown runs the cyclic collector while it tears the modules down, over every
+    object torch, librosa, scipy and pyrender made (measured: 0.7-1 CPU-s after a 3 s `mrd
+    generate` had written its files); frozen objects are left out of it. Every ``atexit``
+    handler still runs and the modules are still torn down; only objects in reference cycles
+    are no longer collected then, just before the process ends (the outputs are written and
+    closed before)."""
+    if not _EXIT.get("freeze"):
+        import atexit
+        import gc
+        atexit.register(gc.freeze)
+        _EXIT["freeze"] = True
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -155,9 +196,11 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     bound_heap_growth()
+    cheap_exit()
     previous = _sigterm_as_interrupt()
     try:
-        return int(args.func(args) or 0)
+        with fewer_collections():
+            return int(args.func(args) or 0)
     except MrdError as e:
         print(f"mrd: error: {_one_line(e)}", file=sys.stderr)
         return 2

@@ -6,7 +6,9 @@ Both write their output set as a unit (``mrdlib.course.demo.output_set``): Ctrl-
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import sys
 import time
 
 from ..errors import MrdError
@@ -87,26 +89,46 @@ def _check_out(folder: str, command: str) -> str:
     return folder
 
 
+@contextlib.contextmanager
+def passive_threads():
+    """Run the block with ``OMP_WAIT_POLICY=PASSIVE`` (unless the user set a policy) when torch,
+    whose OpenMP runtime reads it once as it loads, is not imported yet: idle worker threads then
+    sleep instead of spinning after each parallel region. Same threads, same work split, same
+    numbers; less CPU time (measured on 2 shared cores: 8.6 -> 4.8 CPU-s for 13 s of music, and
+    no longer wall time). ``os.environ`` is restored afterwards."""
+    if "torch" in sys.modules or "OMP_WAIT_POLICY" in os.environ:
+        yield
+        return
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    try:
+        yield
+    finally:
+        os.environ.pop("OMP_WAIT_POLICY", None)
+
+
 def _load_music(path: str):
     """The decoded ``Music`` (missing/empty/corrupt/silent/too short -> a one-line error)."""
     from ..music import Music
     return Music.load(path)
 
 
-def _pipeline(model: str | None, profile: str | None, log):
+def _pipeline(model: str | None, profile: str | None, log, stage: int = 2):
     from ..course.pipeline import MotionRAGDiff
     if model:
         log(f"loading the model folder {model}")
         return MotionRAGDiff.load(model, profile=profile)
     log("preparing the course models (cached after the first run; the first takes minutes)")
-    return MotionRAGDiff.fit(profile=profile)
+    # stage 1 never uses the diffusion model: it is not loaded (nor trained on a first run)
+    return MotionRAGDiff.fit(profile=profile, lazy_diffusion=stage == 1)
 
 
 def _with_features(music, args, pipe):
     """``music`` with the ``--features`` columns the model reads beside the librosa ones; a
     one-line error when the model and ``--features`` disagree."""
     from ..data.features import FeatureFolder, extra_width
-    music_dim = pipe.diffusion.cfg.fusion.music_dim
+    music_dim = getattr(pipe, "music_dim", None)     # a MotionRAGDiff knows it unloaded
+    if music_dim is None:
+        music_dim = pipe.diffusion.cfg.fusion.music_dim
     width = extra_width(music_dim)
     features = getattr(args, "features", None)
     where = f"--model {args.model}" if args.model else "the course model"
@@ -127,12 +149,17 @@ def _with_features(music, args, pipe):
 
 
 def cmd_generate(args) -> int:
+    with passive_threads():
+        return _generate(args)
+
+
+def _generate(args) -> int:
     from ..course.demo import output_set, public_path, write_dance
     log = print
     out = _check_out(args.out, "generate")
     log(f"reading {args.music} (decoding, features, beats)")
     music = _load_music(args.music)
-    pipe = _pipeline(args.model, args.profile, log)
+    pipe = _pipeline(args.model, args.profile, log, args.stage)
     music = _with_features(music, args, pipe)
     t0 = time.perf_counter()
     options = {} if args.sample_steps is None else {"steps": args.sample_steps}

@@ -60,14 +60,38 @@ class MotionRAGDiff:
         self.profile = profiles.resolve(profile)
         self.data_fingerprint = data_fingerprint
 
+    @property
+    def diffusion(self):
+        """The stage-2 DiffusionModel; a pipeline made by ``fit(lazy_diffusion=True)`` loads (or
+        trains) it here, on first use."""
+        if self._load_diffusion is not None:
+            load, self._load_diffusion = self._load_diffusion, None
+            self._diffusion = load()
+        return self._diffusion
+
+    @diffusion.setter
+    def diffusion(self, model) -> None:
+        self._diffusion, self._load_diffusion = model, None
+
+    @property
+    def music_dim(self) -> int:
+        """Width of the music features stage 2 reads (``diffusion.cfg.fusion.music_dim``: 35
+        librosa features, plus any precomputed ones), known without loading a lazy diffusion
+        model: the course model's is its profile's (``zoo.diffusion_config`` keeps it)."""
+        if self._load_diffusion is not None:
+            return self.profile.diffusion.fusion.music_dim
+        return self.diffusion.cfg.fusion.music_dim
+
     # ---- building -----------------------------------------------------------------------------
     @classmethod
     def fit(cls, dataset=None, profile=None, *, progress: bool | None = None,
-            graph_config=None) -> "MotionRAGDiff":
+            graph_config=None, lazy_diffusion: bool = False) -> "MotionRAGDiff":
         """Train (or load from the zoo cache) the contrastive and diffusion models of ``profile``
         (a name or a ``Profile``, resolved here once) and build + prune the motion graph
         (``profile.graph``, or ``graph_config``) from ``dataset`` (a SynthDataset, a list of
-        Motion or of items with ``.motion``; default: the training split of the course world)."""
+        Motion or of items with ``.motion``; default: the training split of the course world).
+        ``lazy_diffusion``: get the diffusion model only when it is first used (stage 1 never
+        does)."""
         from ..graph.stage1 import Embedder, build_graph
         from . import zoo
         prof = profiles.resolve(profile)
@@ -80,8 +104,12 @@ class MotionRAGDiff:
             graph = build_graph(motions, Embedder.from_contrastive(cm),
                                 config=graph_config or prof.graph)
             fingerprint = database_fingerprint(motions)
-        dm = zoo.diffusion(prof, progress=progress, contrastive_model=cm)
-        return cls(cm, graph, dm, prof, fingerprint)
+        if not lazy_diffusion:
+            return cls(cm, graph, zoo.diffusion(prof, progress=progress, contrastive_model=cm),
+                       prof, fingerprint)
+        pipe = cls(cm, graph, None, prof, fingerprint)
+        pipe._load_diffusion = lambda: zoo.diffusion(prof, progress=progress, contrastive_model=cm)
+        return pipe
 
     # ---- persistence --------------------------------------------------------------------------
     def save(self, folder) -> str:

@@ -4,6 +4,7 @@ every notebook (02, 03 and the later ones) gets the same model whichever runs fi
 Cache layout (``cache_dir()`` = ``$MRD_CACHE`` or ``~/.cache/mrdlib``)::
 
     <cache>/data/<name>-<profile>-<key>/{train,val,test}.npz      windowed data sets
+                                       /summary.json              their fingerprints (keys)
     <cache>/models/<name>-<profile>-<key>/model.safetensors        weights
                                          /config.json             config + metadata (history, ...)
     <cache>/models/graph-<profile>-<key>/graph.{npz,json}          the course motion graph
@@ -144,28 +145,34 @@ class ContrastiveData:
     test: object
 
 
+def _data_entry(prof, config) -> Path:
+    """The cache folder of the contrastive windows of ``prof`` with ``config``."""
+    with_audio = config.music.kind == "spectrogram"
+    spec = {"n_songs": prof.world.n_songs, "seconds": prof.world.seconds, "seed": prof.world.seed,
+            "window_s": config.window_s, "stride_s": config.stride_s, "audio": with_audio}
+    key = cache_key(spec=spec, src=source_fingerprint(*DATA_SOURCES))
+    return cache_dir() / "data" / f"contrastive-{prof.name}-{key}"
+
+
 def contrastive_data(profile: str | None = None, config=None,
                      progress: bool | None = None) -> ContrastiveData:
     """The windows the course's contrastive model is trained and evaluated on (cached .npz); the
     first run announces and shows the synthesis of the world and its windows (``progress``)."""
-    from ..data.synth import make_dataset
-    from ..data.windows import WindowSet, paired_windows
-
     prof = profiles.resolve(profile)
     name = prof.name
     config = config or prof.contrastive
     n_songs, seconds, seed = prof.world.n_songs, prof.world.seconds, prof.world.seed
     with_audio = config.music.kind == "spectrogram"
-    spec = {"n_songs": n_songs, "seconds": seconds, "seed": seed, "window_s": config.window_s,
-            "stride_s": config.stride_s, "audio": with_audio}
-    key = cache_key(spec=spec, src=source_fingerprint(*DATA_SOURCES))
-    folder = cache_dir() / "data" / f"contrastive-{name}-{key}"
-    splits = ("train", "val", "test")
+    folder = _data_entry(prof, config)
+    splits = DATA_SPLITS
     if all((folder / f"{s}.npz").exists() for s in splits):
+        from ..data.windows import WindowSet
         try:
             return ContrastiveData(*(WindowSet.load(folder / f"{s}.npz") for s in splits))
         except Exception:  # unreadable cache entry: rebuild it below
             shutil.rmtree(folder, ignore_errors=True)
+    from ..data.synth import make_dataset
+    from ..data.windows import paired_windows
     announce(f"first run: making the {name} profile's synthetic world ({n_songs} songs x "
              f"{seconds:g} s) and its training windows; cached in {folder.parent}", progress)
     dataset = make_dataset(n_songs, seconds, seed, progress=progress)
@@ -181,8 +188,78 @@ def contrastive_data(profile: str | None = None, config=None,
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-data-", dir=folder.parent))
     for s in splits:
         sets[s].save(tmp / f"{s}.npz")
+    _write_data_summary(tmp, sets)
     _publish(tmp, folder)
     return ContrastiveData(sets["train"], sets["val"], sets["test"])
+
+
+DATA_SPLITS = ("train", "val", "test")
+#: Beside a data entry's .npz files: what the keys built from the windows read of them (each
+#: split's ``WindowSet.fingerprint()`` and the window length), so that loading a cached model
+#: need not read tens of MB of windows. Each split is recorded with its file's size and
+#: modification time; a summary whose files differ is not used (and is rewritten).
+DATA_SUMMARY = "summary.json"
+
+
+@dataclass(frozen=True)
+class DataSummary:
+    """What the model keys need of ``contrastive_data``: ``fingerprints`` (split ->
+    ``WindowSet.fingerprint()``) and ``window`` (frames per window, ``WindowSet.window``)."""
+
+    fingerprints: dict
+    window: int
+
+
+def _file_stamp(path: Path) -> list:
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns]
+
+
+def _write_data_summary(folder: Path, sets: dict) -> DataSummary:
+    """Write ``DATA_SUMMARY`` of the splits ``sets`` (saved in ``folder``); a cache that cannot be
+    written is left without one (the summary is then computed each time)."""
+    from ..io_utils import atomic_write_text
+    summary = DataSummary({s: sets[s].fingerprint() for s in DATA_SPLITS},
+                          int(sets["train"].window))
+    try:
+        record = {"window": summary.window,
+                  "splits": {s: {"fingerprint": summary.fingerprints[s],
+                                 "file": _file_stamp(folder / f"{s}.npz")} for s in DATA_SPLITS}}
+        atomic_write_text(folder / DATA_SUMMARY, json.dumps(record, indent=1))
+    except OSError:
+        pass
+    return summary
+
+
+def _read_data_summary(folder: Path) -> DataSummary | None:
+    """The summary of a data entry, or None when it is missing, unreadable or stale."""
+    try:
+        record = json.loads((folder / DATA_SUMMARY).read_text())
+        splits = record["splits"]
+        for s in DATA_SPLITS:
+            if list(splits[s]["file"]) != _file_stamp(folder / f"{s}.npz"):
+                return None
+        fingerprints = {s: str(splits[s]["fingerprint"]) for s in DATA_SPLITS}
+        return DataSummary(fingerprints, int(record["window"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def contrastive_data_summary(profile=None, config=None,
+                             progress: bool | None = None) -> DataSummary:
+    """The fingerprints and window length of ``contrastive_data(profile, config)`` without
+    loading its windows when the cache entry has a valid summary (else the windows are loaded,
+    or made, as ``contrastive_data`` does, and the summary is written)."""
+    prof = profiles.resolve(profile)
+    config = config or prof.contrastive
+    folder = _data_entry(prof, config)
+    summary = _read_data_summary(folder)
+    if summary is None:
+        data = contrastive_data(prof, config, progress=progress)
+        sets = {"train": data.train, "val": data.val, "test": data.test}
+        summary = _write_data_summary(folder, sets) if folder.is_dir() else \
+            DataSummary({s: sets[s].fingerprint() for s in DATA_SPLITS}, int(data.train.window))
+    return summary
 
 
 def contrastive(profile: str | None = None, *, config=None, progress: bool | None = None):
@@ -194,11 +271,12 @@ def contrastive(profile: str | None = None, *, config=None, progress: bool | Non
     prof = profiles.resolve(profile)
     name = prof.name
     config = config or prof.contrastive
-    data = contrastive_data(prof, config, progress=progress)
-    data_fp = data.train.fingerprint() + data.val.fingerprint()
+    summary = contrastive_data_summary(prof, config, progress=progress)
+    data_fp = summary.fingerprints["train"] + summary.fingerprints["val"]
     key = cache_key(config=config.to_dict(), data=data_fp, src=source_fingerprint("contrastive"))
 
     def train():
+        data = contrastive_data(prof, config, progress=progress)
         result = train_contrastive(config, data.train, val_windows=data.val, progress=progress)
         return result.model, {"history": result.history, "data_fingerprint": data_fp,
                               "profile": name, "mrdlib": __version__}
@@ -230,18 +308,19 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     prof = profiles.resolve(profile)
     name = prof.name
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
-    cdata = contrastive_data(prof, progress=progress)
-    cfg = diffusion_config(prof, cm, cdata.train.window, config=config, retrieval=retrieval)
+    summary = contrastive_data_summary(prof, progress=progress)
+    cfg = diffusion_config(prof, cm, summary.window, config=config, retrieval=retrieval)
     tcfg = prof.diffusion_train if steps is None else dataclasses.replace(prof.diffusion_train,
                                                                           steps=steps)
     cm_key = contrastive_key(cm)
     key = cache_key(config=cfg.to_dict(), train=dataclasses.asdict(tcfg),
-                    data=cdata.train.fingerprint(), contrastive=cm_key,
+                    data=summary.fingerprints["train"], contrastive=cm_key,
                     src=source_fingerprint(*DIFFUSION_TRAINING_SOURCES))
     embedder = contrastive_music_embedder(cm)
 
     def fit():
         t0 = time.perf_counter()
+        cdata = contrastive_data(prof, progress=progress)
         # The training windows' embeddings and retrieval run at the training's own thread
         # count too, so the weights do not depend on the caller's (the key holds tcfg.threads).
         with fixed_threads(tcfg.threads):
