@@ -174,6 +174,7 @@ def test_table1_rows_as_printed_and_values_named_once():
                      "Bailando", "EDGE", "MotionRAG-Diff stage 1", "MotionRAG-Diff stage 2"]
     src = PUBLISHED_AISTPP.rows
     pairs = {"Ground Truth": "Ground Truth (published)", "Bailando": "Bailando", "EDGE": "EDGE",
+             "DanceNet": "DanceNet", "DanceRevolution": "DanceRevolution", "FACT": "FACT",
              "MotionRAG-Diff stage 1": "MotionRAG-Diff stage 1",
              "MotionRAG-Diff stage 2": "MotionRAG-Diff stage 2"}
     for row in TABLE1_AISTPP.rows:
@@ -183,8 +184,12 @@ def test_table1_rows_as_printed_and_values_named_once():
         else:
             assert all(v is None for v in row.values.values()), row.name
     assert math.isclose(TABLE1_AISTPP.rows[0].value("BAS"), 0.2374)
+    # Bailando's Table 1 as published there (the rows MotionRAG-Diff's Table 1 compares against)
+    assert (TABLE1_AISTPP.rows[4].value("FID_k"), TABLE1_AISTPP.rows[4].value("BAS")) == \
+        (35.35, 0.2209)
+    assert TABLE1_AISTPP.rows[2].value("Div_g") == 2.85
     md = paper_table(TABLE1_AISTPP).to_markdown()
-    assert "Li et al., DanceNet, DanceRevolution, FACT (every column)" in md
+    assert "Li et al. (every column)" in md and "DanceNet (every" not in md
 
 
 def test_table2_rows_as_printed_and_what_is_not_transcribed():

@@ -133,6 +133,9 @@ def _published(rows, caption, source, protocol="bailando", bas_variant="bailando
 PUBLISHED_AISTPP = _published({
     "Ground Truth (published)": (17.10, 10.60, 8.19, 7.45, 0.2374, 1.332),
     "Ground Truth (recomputed)": (17.16, 10.66, 8.17, 7.49, 0.2247, None),
+    "DanceNet": (69.18, 25.49, 2.86, 2.85, 0.1430, None),
+    "DanceRevolution": (73.42, 25.92, 3.52, 4.87, 0.1950, None),
+    "FACT": (35.35, 22.11, 5.94, 6.18, 0.2209, None),
     "Bailando": (28.16, 9.62, 7.83, 6.34, 0.2332, None),
     "Bailando++": (17.59, 10.10, 8.64, 6.50, 0.2720, None),
     "EDGE": (42.16, 22.12, 3.96, 4.61, 0.2334, 1.5363),
@@ -140,7 +143,8 @@ PUBLISHED_AISTPP = _published({
     "MotionRAG-Diff stage 1": (30.17, 19.80, 5.82, 6.07, 0.2874, None),
     "MotionRAG-Diff stage 2": (26.23, 17.66, 5.62, 3.79, 0.2545, None),
 }, "AIST++, published numbers.",
-    "Siyao et al. (Bailando, CVPR 2022; Bailando++, TPAMI 2023), Tseng et al. (EDGE, CVPR 2023; "
+    "Siyao et al. (Bailando, CVPR 2022, Table 1, also for DanceNet, DanceRevolution and FACT; "
+    "Bailando++, TPAMI 2023), Tseng et al. (EDGE, CVPR 2023; "
     "PFC), Li et al. (Lodge, CVPR 2024), Huang, Zhang, Zhang (MotionRAG-Diff, 2025) Table 1; "
     "recomputed GT by a third party with the released code and data.")
 

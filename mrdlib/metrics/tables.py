@@ -136,9 +136,11 @@ TABLE1_AISTPP = PublishedTable(
              "Siyao et al. (Bailando, CVPR 2022) as published, PFC from Tseng et al. (EDGE, "
              "CVPR 2023)"),
         _empty("Li et al."),
-        _empty("DanceNet"),
-        _empty("DanceRevolution"),
-        _empty("FACT"),
+        _row("DanceNet", _A["DanceNet"], "as published in Siyao et al. (Bailando, CVPR 2022), "
+             "Table 1"),
+        _row("DanceRevolution", _A["DanceRevolution"], "as published in Siyao et al. (Bailando, "
+             "CVPR 2022), Table 1"),
+        _row("FACT", _A["FACT"], "as published in Siyao et al. (Bailando, CVPR 2022), Table 1"),
         _row("Bailando", _A["Bailando"], "Siyao et al. (Bailando, CVPR 2022)"),
         _row("EDGE", _A["EDGE"], "Tseng et al. (EDGE, CVPR 2023), PFC from the same paper"),
         _row("MotionRAG-Diff stage 1", _A["MotionRAG-Diff stage 1"],
