@@ -377,6 +377,33 @@ table = metrics.evaluate(rows, pool, music_beats=beats, fps=FPS,
 print(table.to_markdown())
 
 # %% [markdown]
+# **Which beats BAS counts.** The protocol scores BAS against librosa's one-tempo tracker
+# (`metrics.music_beats`). The pipeline retimes stage 1 onto another tracker's beats, a local
+# tempo per frame checked against the kick drum (`Music.dance_beats`, notebook 10). The synthetic
+# world knows its exact beats, so the next cell scores the protocol's tracker against them and
+# each row's BAS against both.
+
+# %%
+import mir_eval  # noqa: E402
+
+exact = [np.asarray(s.beat_times) for s in test]
+tracker_f = [mir_eval.beat.f_measure(mir_eval.beat.trim_beats(e), mir_eval.beat.trim_beats(b))
+             for e, b in zip(exact, beats)]
+off = [s.name for s, f in zip(test, tracker_f) if f < 0.5]
+print(f"{'row':14s} BAS (protocol beats)  BAS (exact beats)")
+bas_pair = {}
+for name in ("Ground Truth", "Stage 1", "Stage 2"):
+    bas_pair[name] = [float(np.mean([metrics.beat_align_score(j, b, FPS)
+                                     for j, b in zip(rows[name], bb)])) for bb in (beats, exact)]
+    print(f"{name:14s} {bas_pair[name][0]:20.4f} {bas_pair[name][1]:18.4f}")
+display(Markdown(
+    f"The protocol's tracker is off the exact beats (F-measure under 0.5) on {len(off)} of "
+    f"{len(test)} test songs ({', '.join(sorted({n.split('_')[0] for n in off})) or 'none'}). "
+    f"Against the exact beats stage 1 scores {bas_pair['Stage 1'][1]:.4f}, against the "
+    f"protocol's {bas_pair['Stage 1'][0]:.4f}: where the two trackers disagree, the table's BAS "
+    f"penalises a dance for following the true beats."))
+
+# %% [markdown]
 # How to read the method rows. The comparisons below are written by the next cell from the
 # table's own numbers (a change under 1 % counts as tied), so they always match the table above.
 # With 16 dances and a minutes-trained tiny model, treat them as a lesson in reading the format,

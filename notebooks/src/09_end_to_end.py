@@ -339,6 +339,13 @@ held_out = evaluate_pipeline(pipe, world, seed=0, max_songs=4)
 print(held_out.table.to_markdown())
 
 # %% [markdown]
+# The BAS column counts the protocol's beats (librosa's one-tempo tracker); stage 1 dances on the
+# dynamic tracker's, checked against the kick drum. Where the two disagree (the house songs of
+# this world, whose off-beat hi-hats pull librosa's tracker half a beat off), the column
+# penalises the dance for following the true beats: notebook 08 scores both against the exact
+# beats.
+
+# %% [markdown]
 # ## 7. Bring your own music
 #
 # Set `MY_MUSIC` to a wav, mp3, flac or ogg file of any length (a few seconds to many minutes).
