@@ -21,6 +21,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 
 from .errors import DataError, check_positive
+from .music import PCM_SCALE
 
 #: The kick drum's band (Hz).
 KICK_BAND_HZ = (30.0, 90.0)
@@ -41,7 +42,7 @@ def kick_onsets(samples, sr: float, fps: float = 30.0, n_frames: int | None = No
     y = np.asarray(samples)
     if y.ndim != 1:
         raise DataError(f"kick_onsets samples: expected (N,) mono samples, found shape {y.shape}")
-    scale = 1.0 / 32768.0 if y.dtype == np.int16 else 1.0
+    scale = 1.0 / PCM_SCALE if y.dtype == np.int16 else 1.0
     hop = sr / fps
     T = int(np.floor(len(y) / sr * fps)) if n_frames is None else int(n_frames)
     n_fft = int(2 ** np.ceil(np.log2(sr * WINDOW_S)))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DataError, check_positive, real_array
+from .music import PCM_SCALE
 
 #: The level of digital silence: frames quieter than this read as this (dB full scale).
 SILENCE_DB = -100.0
@@ -28,7 +29,7 @@ def loudness_db(samples, sr: float, fps: float = 30.0, n_frames: int | None = No
     check_positive("loudness_db sr", sr, "a positive, finite sample rate")
     check_positive("loudness_db fps", fps, "a positive, finite frame rate")
     y = np.asarray(samples)
-    scale = 1.0 / 32768.0 if y.dtype == np.int16 else 1.0
+    scale = 1.0 / PCM_SCALE if y.dtype == np.int16 else 1.0
     if y.dtype != np.int16:
         y = real_array("loudness_db samples", y)
     if y.ndim != 1:

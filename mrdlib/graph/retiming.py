@@ -181,28 +181,13 @@ def dance_beats(motion: Motion, variant: str = "bailando") -> np.ndarray:
     """``mrdlib.metrics.motion_beats(motion.joints(), motion.fps, variant)`` (the same values)
     with the joint speed computed a block of frames at a time: FK of ``rotations.BLOCK + 1``
     frames, never the (T, 24, 3) joints of the whole song."""
-    from scipy.ndimage import gaussian_filter1d
-    from scipy.signal import argrelextrema
-
-    from ..errors import check_positive
-    from ..metrics.beats import _FPS, get_variant
+    from ..metrics.beats import speed_minima
     from ..skeleton import forward_kinematics
-    fps = float(motion.fps)
-    check_positive("motion_beats fps", fps, _FPS)
-    v = get_variant(variant)
-    T = len(motion)
-    speed = np.empty(max(T - 1, 0), np.float64)                   # speed[t] = P[t+1] - P[t]
+    speed = np.empty(max(len(motion) - 1, 0), np.float64)          # speed[t] = P[t+1] - P[t]
     for a, b in frame_blocks(len(speed)):
         P = forward_kinematics(motion.rotations[a:b + 1], motion.root[a:b + 1])
         speed[a:b] = np.linalg.norm(P[1:] - P[:-1], axis=-1).mean(axis=1)
-    if len(speed) and v.smoothing_s > 0:
-        speed = gaussian_filter1d(speed, sigma=v.smoothing_s * fps)
-    if v.speed_at_end:
-        speed = np.concatenate([[0.0], speed])
-    if len(speed) < 3:
-        return np.zeros(0)
-    order = max(1, int(round(v.order_s * fps)))
-    return argrelextrema(speed, np.less, order=order)[0] / fps
+    return speed_minima(speed, float(motion.fps), variant)
 
 
 def beat_retime(motion: Motion, music_beats_s, config: RetimeConfig | None = None,

@@ -191,10 +191,6 @@ def stitch(segments, natural, fps: float = MODEL_FPS,
              (``natural[0]`` is ignored).
     """
     segments = list(segments)
-    natural = np.asarray(natural, bool)
-    if len(segments) == 0 or len(natural) != len(segments):
-        raise MrdError(f"stitch: expected >= 1 segments and one natural flag per segment, found "
-                       f"{len(segments)} segments and {len(natural)} flags")
     lengths = [len(s.rotations) if isinstance(s, Motion) else len(s[0]) for s in segments]
     return stitch_stream(iter(segments), lengths, natural, fps, config)
 

@@ -101,8 +101,19 @@ def joint_speed(joints, fps: float, smoothing_s: float = 5 / 60) -> np.ndarray:
 def motion_beats(joints, fps: float, variant: str = "bailando") -> np.ndarray:
     """Kinematic beats: times (s) of strict local minima of the joint speed, (B_d,)."""
     check_positive("motion_beats fps", fps, _FPS)
+    return speed_minima(joint_speed(joints, fps, 0.0), fps, variant)
+
+
+def speed_minima(speed: np.ndarray, fps: float, variant: str = "bailando") -> np.ndarray:
+    """The beat rule of ``motion_beats`` on an unsmoothed (T-1,) joint speed (``joint_speed``
+    with ``smoothing_s=0``): the variant's Gaussian smoothing, then the times (s) of its strict
+    local minima. For callers that compute the speed their own way (a block of frames at a
+    time)."""
+    check_positive("motion_beats fps", fps, _FPS)
     v = get_variant(variant)
-    speed = joint_speed(joints, fps, v.smoothing_s)
+    speed = np.asarray(speed, np.float64)
+    if len(speed) and v.smoothing_s > 0:
+        speed = gaussian_filter1d(speed, sigma=v.smoothing_s * fps)
     if v.speed_at_end:                        # FACT: envelope[t] = |P[t] - P[t-1]|, envelope[0] = 0
         speed = np.concatenate([[0.0], speed])
     if len(speed) < 3:
