@@ -86,13 +86,16 @@ def stored_png_dpis(nb: dict) -> list:
     return out
 
 
+def low_resolution_figures(nb: dict, name: str) -> list:
+    """One line per stored PNG of ``nb`` under MIN_STORED_DPI (or without a resolution)."""
+    # pHYs stores pixels per metre: 150 dpi reads back as 149.9994
+    return [f"{name} cell {i}: {dpi} dpi" for i, dpi in stored_png_dpis(nb)
+            if dpi is None or dpi < MIN_STORED_DPI - 0.01]
+
+
 def test_stored_figures_are_lecture_resolution():
-    low = []
-    for path in NOTEBOOKS:
-        for i, dpi in stored_png_dpis(json.load(open(path))):
-            # pHYs stores pixels per metre: 150 dpi reads back as 149.9994
-            if dpi is None or dpi < MIN_STORED_DPI - 0.01:
-                low.append(f"{os.path.basename(path)} cell {i}: {dpi} dpi")
+    low = [p for path in NOTEBOOKS
+           for p in low_resolution_figures(json.load(open(path)), os.path.basename(path))]
     assert not low, low
 
 
@@ -101,8 +104,13 @@ def test_the_dpi_check_sees_a_low_resolution_figure():
     import io
 
     from PIL import Image
-    buf = io.BytesIO()
-    Image.new("RGB", (8, 8)).save(buf, format="PNG", dpi=(90, 90))
-    nb = {"cells": [{"outputs": [{"data": {"image/png": base64.b64encode(buf.getvalue())
-                                           .decode()}}]}]}
-    assert stored_png_dpis(nb) == [(0, pytest.approx(90, abs=0.01))]
+
+    def notebook(dpi):
+        buf = io.BytesIO()
+        Image.new("RGB", (8, 8)).save(buf, format="PNG", dpi=(dpi, dpi))
+        return {"cells": [{"outputs": [{"data": {"image/png": base64.b64encode(buf.getvalue())
+                                                 .decode()}}]}]}
+
+    assert stored_png_dpis(notebook(90)) == [(0, pytest.approx(90, abs=0.01))]
+    assert len(low_resolution_figures(notebook(90), "nb")) == 1
+    assert low_resolution_figures(notebook(MIN_STORED_DPI), "nb") == []
