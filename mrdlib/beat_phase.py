@@ -21,7 +21,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 
 from .errors import DataError, check_positive
-from .music import PCM_SCALE
+from .loudness import PCM_SCALE
 
 #: The kick drum's band (Hz).
 KICK_BAND_HZ = (30.0, 90.0)

@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DataError, check_positive, real_array
-from .music import PCM_SCALE
 
+#: Full scale of 16-bit PCM: sample k stands for k / PCM_SCALE (0 dB is a full-scale square wave).
+PCM_SCALE = 32768.0
 #: The level of digital silence: frames quieter than this read as this (dB full scale).
 SILENCE_DB = -100.0
 #: Frames per block: the float64 work arrays never exceed a block (long songs stay bounded).

@@ -23,13 +23,12 @@ import numpy as np
 
 from . import audio as _audio
 from .errors import DataError
+from .loudness import PCM_SCALE  # noqa: F401 (re-exported: Music's samples are k / PCM_SCALE)
 
 #: Files decoded by ``Music.load`` in this process (a test counts them).
 DECODES = {"count": 0}
 
 
-#: Full scale of the 16-bit samples ``Music`` keeps: sample k stands for k / PCM_SCALE.
-PCM_SCALE = 32768.0
 
 
 def to_pcm(y: np.ndarray) -> tuple[np.ndarray, float]:
