@@ -10,7 +10,9 @@ dynamic tracker's beats) and stage 2 (the course refinement of the latter). Writ
 
 - ``songs``: one object per song: ``name``, ``bas`` (the course stage 2 against the MIDI's beats,
   Bailando's BAS at 30 fps), ``bas_shift_mean`` / ``bas_shift_std`` (the same dance circularly
-  shifted 20 times: its chance level), ``bas_z``, ``energy_corr`` (per-second motion energy
+  shifted 20 times: its chance level), ``bas_z``, ``bas_z_on_beat`` (the z of a reference dance
+  with a motion beat on every MIDI beat, ``metrics.on_beat_reference``: the most a dance can
+  reach on this song under the same shifts), ``energy_corr`` (per-second motion energy
   against the music's loudness, ``mrdlib.loudness``; ``energy_corr_onset`` against the onset
   envelope, which hardly sees loudness), ``planted_foot_speed_stage1`` / ``_stage2`` (median
   horizontal speed of planted feet, m/s), ``below_floor_fraction_stage1`` / ``_stage2``
@@ -83,6 +85,9 @@ def main() -> None:
             row[f"bas_shift_mean{tag}"] = round(rep.shift_mean, 4)
             row[f"bas_shift_std{tag}"] = round(rep.shift_std, 4)
             row[f"bas_z{tag}"] = round(rep.z, 2)
+        # the z of a dance with a motion beat on every MIDI beat: how far a dance can get here
+        ref = metrics.on_beat_reference(song.beats_s, (len(gen.motion) - 1) / FPS)
+        row["bas_z_on_beat"] = round(ref.z, 2)
         loud, onset = music_loudness(music), music.features[:, 0]
         for tag, motion in (("", gen.motion), ("_stage1", gen.motion_mg)):
             row[f"energy_corr{tag}"] = round(metrics.energy_correlation(
@@ -101,7 +106,8 @@ def main() -> None:
         rows.append(row)
         print(f"  {song.name:24s} BAS s1-paper {row['bas_stage1_paper']:.3f} "
               f"s1 {row['bas_stage1']:.3f} s2 {row['bas']:.3f} (shift {row['bas_shift_mean']:.3f}"
-              f" +- {row['bas_shift_std']:.3f}, z {row['bas_z']:.1f})  energy "
+              f" +- {row['bas_shift_std']:.3f}, z {row['bas_z']:.1f} of {row['bas_z_on_beat']:.1f} on the "
+              f"beats)  energy "
               f"{row['energy_corr']:.2f}  feet s1 {row['planted_foot_speed_stage1']:.3f} s2 "
               f"{row['planted_foot_speed_stage2']:.3f} m/s", flush=True)
     numeric = [k for k, v in rows[0].items() if isinstance(v, (int, float)) and k != "seconds"]
@@ -112,6 +118,8 @@ def main() -> None:
             r["bas"] > r["bas_shift_mean"] + 3 * r["bas_shift_std"] for r in rows),
         "songs_bas_above_shift_mean_plus_3_std": int(sum(
             r["bas"] > r["bas_shift_mean"] + 3 * r["bas_shift_std"] for r in rows)),
+        "songs_where_a_dance_on_every_beat_passes_3_std": int(sum(
+            r["bas_z_on_beat"] > 3 for r in rows)),
         "bas_margin_mean": round(float(np.mean(margin)), 4),
         "bas_margin_mean_at_least_0.1": bool(np.mean(margin) >= 0.1),
         "energy_corr_mean_at_least_0.3": bool(mean["energy_corr"] >= 0.3),

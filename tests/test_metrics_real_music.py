@@ -269,6 +269,62 @@ def test_a_motionless_dance_takes_the_decided_zero_with_one_warning():
         assert metrics.bas_shift_control(DANCE, [25.0], FPS) == (0.0, 0.0)
 
 
+def test_the_on_beat_reference_is_the_report_of_a_dance_with_a_beat_on_every_music_beat():
+    D = (T20 - 1) / FPS
+    def fields(r):
+        return pytest.approx((r.bas, r.shift_mean, r.shift_std, r.z), abs=1e-9)
+
+    ref = metrics.on_beat_reference(BEATS, D)
+    # DANCE's motion beats are BEATS (to 1e-9 s), so its report is the reference's
+    assert (ref.bas, ref.shift_mean, ref.shift_std, ref.z) == fields(
+        metrics.beat_alignment_report(DANCE, BEATS, FPS))
+    assert ref.bas == pytest.approx(1.0, abs=1e-12) and ref.z > 3
+    for kw in ({"seed": 4}, {"n_shifts": 7}, {"min_shift_s": 3.0}):
+        r = metrics.on_beat_reference(BEATS, D, **kw)
+        assert (r.bas, r.shift_mean, r.shift_std, r.z) == fields(
+            metrics.beat_alignment_report(DANCE, BEATS, FPS, **kw))
+    # beats at or after D do not count, as in BAS: a beat added past the end changes nothing
+    assert metrics.on_beat_reference(np.append(BEATS, D + 0.2), D) == ref
+    # FACT's direction (motion beat -> music beat) scores the same shifts the other way round
+    offsets = metrics.shift_offsets(D, 20)
+    fact = [metrics.beat_align_score(DANCE, np.mod(BEATS + s, D), FPS, "fact") for s in offsets]
+    by_hand = [np.mean(np.exp(-np.min((BEATS[:, None] - np.mod(BEATS + s, D)[None]) ** 2, 1)
+                              / (2 * 0.05 ** 2))) for s in offsets]
+    r = metrics.on_beat_reference(BEATS, D, variant="fact")
+    assert r.bas == 1.0 and r.shift_mean == pytest.approx(np.mean(by_hand), abs=1e-12)
+    assert r.shift_mean != pytest.approx(np.mean(fact), abs=1e-3)   # DANCE's FACT beats differ
+
+
+def test_on_periodic_beats_even_the_on_beat_reference_stays_near_z_2_2():
+    """The ceiling notebook 10 derives: at period P the shift that lands phi from a whole number
+    of periods scores exp(-phi^2 / 2 sigma^2), so z -> (1 - m) / sqrt(E[f^2] - m^2) with
+    m = sigma sqrt(2 pi) / P and E[f^2] = sigma sqrt(pi) / P: 2.215 at 120 BPM, sigma 0.05 s."""
+    P, sigma = 0.5, 0.05
+    m = sigma * np.sqrt(2 * np.pi) / P
+    z_max = (1 - m) / np.sqrt(sigma * np.sqrt(np.pi) / P - m * m)
+    ref = metrics.on_beat_reference(np.arange(0.25, 60.0, P), 60.0, n_shifts=4000)
+    assert z_max == pytest.approx(2.215, abs=1e-3)
+    assert ref.z == pytest.approx(z_max, rel=0.05) and not ref.follows_beats
+    assert ref.shift_mean == pytest.approx(m, rel=0.05)
+    # a tempo ramp (0.62 s -> 0.45 s beats) makes shifted copies miss: far above 3
+    ramp = np.cumsum(np.linspace(0.62, 0.45, 100))
+    assert metrics.on_beat_reference(ramp, float(ramp[-1]) + 0.1).z > 10
+
+
+def test_the_on_beat_reference_checks_its_arguments():
+    with pytest.raises(DataError, match="duration_s"):
+        metrics.on_beat_reference(BEATS, 1.5)                     # under 2 * min_shift_s
+    with pytest.raises(DataError, match="duration_s"):
+        metrics.on_beat_reference(BEATS, float("nan"))
+    with pytest.raises(DataError, match="music_beats_s"):
+        metrics.on_beat_reference(["a"], 20.0)
+    with pytest.raises(DataError, match="n_shifts"):
+        metrics.on_beat_reference(BEATS, 20.0, n_shifts=0)
+    with pytest.warns(metrics.MetricWarning, match="no music beats inside 20.00 s"):
+        r = metrics.on_beat_reference([25.0], 20.0)
+    assert (r.bas, r.shift_mean, r.shift_std, r.z) == (0.0, 0.0, 0.0, 0.0)
+
+
 # ---- energy -------------------------------------------------------------------------------------
 def dance_with_speed(speed_per_frame_m, fps):
     """Every joint moves along x by speed_per_frame_m[t] metres from frame t to t+1."""

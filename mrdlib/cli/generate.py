@@ -12,7 +12,7 @@ import sys
 import time
 
 from ..errors import MrdError
-from .args import FEATURES_HELP, positive_int, set_size
+from .args import FEATURES_HELP, non_negative_float, positive_int, set_size
 
 OUT_HELP = """--out is written as a unit: into a temporary .NAME.tmp-* folder beside it, which
 replaces it whole at the end, so an interrupted, killed or failed run leaves the previous output
@@ -61,6 +61,10 @@ def add_pipeline_parsers(sub) -> None:
                    " (DIR/<music file stem>.npy; for a model trained with --features)")
     g.add_argument("--sample-steps", type=positive_int, default=None,
                    help="DDIM steps of stage 2 (default: the profile's)")
+    g.add_argument("--energy-weight", type=non_negative_float, default=None, metavar="W",
+                   help="stage 1's loudness term (default: the profile's, 0 = off): louder "
+                   "passages pick livelier clips; 0.2 makes the dance follow a quiet intro and a "
+                   "loud chorus, at some cost in beat alignment and foot contact")
     g.add_argument("--profile", default=None)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--no-video", action="store_true", help="skip the MP4")
@@ -163,12 +167,20 @@ def _generate(args) -> int:
     music = _with_features(music, args, pipe)
     t0 = time.perf_counter()
     options = {} if args.sample_steps is None else {"steps": args.sample_steps}
-    gen = pipe.generate(music, stage=args.stage, seed=args.seed, **options)
+    stage1_config = None
+    if args.energy_weight is not None:
+        import dataclasses
+        stage1_config = dataclasses.replace(pipe.profile.stage1, energy_weight=args.energy_weight)
+    gen = pipe.generate(music, stage=args.stage, seed=args.seed, stage1_config=stage1_config,
+                        **options)
     log(f"generated {len(gen.motion)} frames ({gen.duration:.1f} s of music) in "
         f"{time.perf_counter() - t0:.1f} s")
-    from ..course.report import beat_line, tempo_line
+    from ..course.report import beat_line, energy_line, tempo_line
     log(tempo_line(music))
     log(beat_line(music, gen.motion))
+    weight = pipe.profile.stage1.energy_weight if stage1_config is None else args.energy_weight
+    hint = "" if weight else "try --energy-weight 0.2 (stage 1's loudness term)"
+    log(energy_line(music, gen.motion, hint))
     with output_set(out, "generate") as tmp:
         files = write_dance(tmp, gen, video=not args.no_video, log=log)
     for k, v in files.items():

@@ -2,10 +2,13 @@
 
     tempo_line(music)          "tempo 96 BPM, 132 BPM from 40.1 s"
     beat_line(music, motion)   "BAS 0.61 vs 0.35 +- 0.14 for the same dance shifted (z = 1.8): ..."
+    energy_line(music, motion) "energy: the dance's motion per second follows the loudness ..."
 
 The beats are the dynamic tracker's (``Music.dance_beats``), the ones stage 1 dances on; BAS is
 set beside its shift control (``metrics.beat_alignment_report``): a dance full of motion beats
-scores well against any music, so BAS alone cannot say whether it follows *this* music.
+scores well against any music, so BAS alone cannot say whether it follows *this* music. The
+energy line asks the slower question, per second: does the dance move more where the music is
+louder (``metrics.energy_correlation`` against ``mrdlib.loudness``)?
 """
 from __future__ import annotations
 
@@ -48,3 +51,34 @@ def beat_line(music, motion) -> str:
         warnings.simplefilter("ignore", MetricWarning)
         report = beat_alignment_report(motion.joints(), beats, float(motion.fps))
     return str(report)
+
+
+#: Per-second loudness spread (std, dB) under which a song has no dynamics for a dance to follow.
+FLAT_LOUDNESS_DB = 1.0
+#: The correlation from which the dance counts as following the loudness (the real-music target).
+FOLLOWS_LOUDNESS_R = 0.3
+
+
+def energy_line(music, motion, hint: str = "") -> str:
+    """Pearson r of the dance's per-second motion energy and the music's per-second loudness,
+    with the loudness spread (std over the seconds, dB); ``hint`` is appended when a song with
+    dynamics is not followed (r < FOLLOWS_LOUDNESS_R)."""
+    from ..loudness import music_loudness
+    from ..metrics import energy_correlation, energy_curves
+    fps = float(motion.fps)
+    loud = music_loudness(music)
+    n = min(len(motion), len(loud))
+    if n / fps < 3.0:
+        return "energy: too short to compare the dance's energy with the music's loudness"
+    joints = motion.joints()[:n]
+    _, per_second = energy_curves(joints, fps, loud[:n], FEATURE_FPS)
+    spread = float(np.std(per_second))
+    if spread < FLAT_LOUDNESS_DB:
+        return (f"energy: the loudness hardly changes (spread {spread:.1f} dB per second): no "
+                f"dynamics for the dance to follow")
+    r = energy_correlation(joints, fps, loud[:n], FEATURE_FPS)
+    text = f"energy: per second, the dance's motion against the loudness r = {r:+.2f} (spread " \
+           f"{spread:.1f} dB): "
+    if r >= FOLLOWS_LOUDNESS_R:
+        return text + "it moves more where the music is louder"
+    return text + "it does not follow the music's dynamics" + (f"; {hint}" if hint else "")

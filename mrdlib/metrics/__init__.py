@@ -31,6 +31,7 @@ from .beats import (
     mean_beat_align_score,
     motion_beats,
     music_beats,
+    on_beat_reference,
     shift_offsets,
 )
 from .cache import DEFAULT_CACHE, FeatureCache
@@ -58,6 +59,7 @@ __all__ = [
     "PUBLISHED_AISTPP", "PUBLISHED_FINEDANCE", "FeatureCache", "DEFAULT_CACHE", "PROTOCOLS",
     "FeatureProtocol", "MetricWarning", "get_protocol", "zero_start",
     "bas_shift_control", "beat_alignment_report", "BeatAlignment", "shift_offsets",
+    "on_beat_reference",
     "energy_correlation", "energy_curves", "planted_foot_speed", "below_floor_fraction",
     "paper_table", "PaperTable", "PublishedTable", "PAPER_COLUMNS", "TABLE1_AISTPP",
     "TABLE2_FINEDANCE",

@@ -301,12 +301,7 @@ def beat_alignment_report(joints, music_beats_s, fps: float, *, n_shifts: int = 
     ``str()`` of it is a one-line answer to "does this dance follow these beats?"."""
     bas, scores = _shift_scores("beat_alignment_report", joints, music_beats_s, fps, n_shifts,
                                 variant, seed, min_shift_s)
-    mean, std = float(np.mean(scores)), float(np.std(scores))
-    if std > 0:
-        z = (bas - mean) / std
-    else:
-        z = 0.0 if bas == mean else float(np.copysign(np.inf, bas - mean))
-    return BeatAlignment(bas=bas, shift_mean=mean, shift_std=std, z=float(z))
+    return _report(float(bas), scores)
 
 
 def _shift_scores(name, joints, music_beats_s, fps, n_shifts, variant, seed, min_shift_s):
@@ -330,11 +325,58 @@ def _shift_scores(name, joints, music_beats_s, fps, n_shifts, variant, seed, min
                 else f"no music beats inside the motion's {D:.2f} s")
         warnings.warn(f"{name}: {what}; score and control 0", MetricWarning, stacklevel=3)
         return 0.0, np.zeros(len(offsets))
+    return _shifted_alignment(d, beats, D, offsets, v)
 
+
+def _shifted_alignment(dance_beats, beats, D, offsets, v: BeatVariant):
+    """(BAS of ``dance_beats`` against ``beats``, (len(offsets),) BAS against the music beats
+    moved to ``(beats + s) mod D`` for each offset s); beats in [0, D) seconds."""
     def score(b):
-        return alignment(b, d, v.sigma_s) if v.music_to_motion else alignment(d, b, v.sigma_s)
+        if v.music_to_motion:
+            return alignment(b, dance_beats, v.sigma_s)
+        return alignment(dance_beats, b, v.sigma_s)
 
     return score(beats), np.array([score(np.mod(beats + s, D)) for s in offsets])
+
+
+def on_beat_reference(music_beats_s, duration_s: float, *, n_shifts: int = 20,
+                      variant: str = "bailando", seed: int = 0,
+                      min_shift_s: float = 1.0) -> BeatAlignment:
+    """The ``beat_alignment_report`` of a reference dance that has a motion beat exactly on every
+    music beat in [0, duration_s): BAS 1 and the z that hitting every beat earns against the same
+    20 shifts, the yardstick for a real dance's z on this music. On strictly periodic beats the
+    shifts that land near a whole number of beat periods re-align the reference, so its z stays
+    near 2.2 at 120 BPM however good the dance; a tempo change or rubato lifts it.
+
+    music_beats_s: (B,) seconds; duration_s: the dance's D = (T-1)/fps, >= 2 * min_shift_s; the
+    other arguments as ``bas_shift_control``. No beat inside D gives BAS 0 and z 0 with a
+    ``MetricWarning``."""
+    v = get_variant(variant)
+    beats = _beat_times(music_beats_s)
+    _check_count("on_beat_reference n_shifts", n_shifts)
+    check_positive("on_beat_reference min_shift_s", min_shift_s,
+                   "a positive, finite number of seconds")
+    check_positive("on_beat_reference duration_s", duration_s,
+                   "a positive, finite number of seconds")
+    D = float(duration_s)
+    offsets = shift_offsets(D, n_shifts, seed=seed, min_shift_s=min_shift_s)
+    beats = beats[(beats >= 0) & (beats < D)]
+    if len(beats) == 0:
+        warnings.warn(f"on_beat_reference: no music beats inside {D:.2f} s; score and control 0",
+                      MetricWarning, stacklevel=2)
+        return BeatAlignment(bas=0.0, shift_mean=0.0, shift_std=0.0, z=0.0)
+    bas, scores = _shifted_alignment(beats, beats, D, offsets, v)
+    return _report(float(bas), scores)
+
+
+def _report(bas: float, scores: np.ndarray) -> BeatAlignment:
+    """``BeatAlignment`` of a BAS and the BAS of its shifted copies."""
+    mean, std = float(np.mean(scores)), float(np.std(scores))
+    if std > 0:
+        z = (bas - mean) / std
+    else:
+        z = 0.0 if bas == mean else float(np.copysign(np.inf, bas - mean))
+    return BeatAlignment(bas=bas, shift_mean=mean, shift_std=std, z=float(z))
 
 
 def energy_curves(joints, fps: float, music_envelope, envelope_fps: float, *,
