@@ -106,8 +106,8 @@ def main() -> None:
         rows.append(row)
         print(f"  {song.name:24s} BAS s1-paper {row['bas_stage1_paper']:.3f} "
               f"s1 {row['bas_stage1']:.3f} s2 {row['bas']:.3f} (shift {row['bas_shift_mean']:.3f}"
-              f" +- {row['bas_shift_std']:.3f}, z {row['bas_z']:.1f} of {row['bas_z_on_beat']:.1f} on the "
-              f"beats)  energy "
+              f" +- {row['bas_shift_std']:.3f}, z {row['bas_z']:.1f} of "
+              f"{row['bas_z_on_beat']:.1f} on the beats)  energy "
               f"{row['energy_corr']:.2f}  feet s1 {row['planted_foot_speed_stage1']:.3f} s2 "
               f"{row['planted_foot_speed_stage2']:.3f} m/s", flush=True)
     numeric = [k for k, v in rows[0].items() if isinstance(v, (int, float)) and k != "seconds"]

@@ -135,7 +135,7 @@ def test_music_without_dynamics_has_nothing_to_follow():
         "energy: too short")
 
 
-# ---- --energy-weight ------------------------------------------------------------------------------
+# ---- --energy-weight -----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def quiet_loud_wav(tmp_path_factory):
     import soundfile as sf

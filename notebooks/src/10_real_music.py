@@ -382,6 +382,14 @@ print("  " + report.beat_line(music[TC], dances[TC, "stage 2"]))
 # such music (up to the sampling noise of 20 shifts). Computed, checked against a dense grid of
 # shifts, and measured by the library on a synthetic dance that is locked to a 120 BPM grid by
 # construction:
+#
+# Two things loosen the bound on a real song. Twenty shifts estimate $m$ and $s$ only roughly,
+# so the measured z scatters around $z_{\max}$. And the shift is circular: a beat pushed past
+# the end $D$ comes back at $b + u - D$, so unless the song is a whole number of beats long,
+# the wrapped beats land off the grid and no shift re-aligns the whole dance. Rather than trust
+# the formula, `metrics.on_beat_reference(beats, D)` measures the ceiling on the song itself: the
+# report of a reference dance with a motion beat on every music beat, against the same 20
+# shifts.
 
 # %%
 def z_max(bpm, sigma=SIGMA):
@@ -425,18 +433,23 @@ print(f"the same with 2000 shifts: z = {rep_many.z:.2f} (bound {z120:.2f}); with
 lines = []
 for n in NAMES:
     rep = bas_rows[n, "stage 1, retimed"]
+    D = (len(dances[n, "stage 1, retimed"]) - 1) / FPS
+    ceiling = metrics.on_beat_reference(songs[n].beats_s, D)
     tempi = {b for _, b in songs[n].tempo_map}
     if len(tempi) == 1:
-        zm = z_max(tempi.pop())[0]
-        bound = (f"the bound for its one tempo is z_max = {zm:.2f}, so z > 3 is out of reach "
-                 f"for any dance" if zm < 3 else f"its bound z_max = {zm:.2f} allows z > 3")
+        bpm = tempi.pop()
+        beats_long = D * bpm / 60
+        formula = (f"the formula's z_max = {z_max(bpm)[0]:.2f} for {bpm:g} BPM; the song is "
+                   f"{beats_long:.2f} beats long")
     else:
-        bound = ("its tempo changes, so a shift cannot re-align a dance on both tempi at once "
-                 "and the bound does not apply")
+        formula = "its tempo changes, so no shift re-aligns a dance on both tempi at once"
+    reach = "so z > 3 is out of reach for any dance" if ceiling.z <= 3 else "z > 3 is possible"
     before = bas_rows[n, "stage 1, as retrieved"]
     lines.append(f"- **{n}**: retiming takes stage 1's BAS from {before.bas:.3f} (z = "
-                 f"{before.z:.1f}) to {rep.bas:.3f} (z = {rep.z:.1f}); {bound}. The retimed "
-                 f"dance {'passes' if rep.follows_beats else 'does not pass'} the strict test.")
+                 f"{before.z:.1f}) to {rep.bas:.3f} (z = {rep.z:.1f}). A dance with a motion beat "
+                 f"on every MIDI beat reaches z = {ceiling.z:.2f} against the same shifts "
+                 f"({formula}): {reach}. The retimed dance "
+                 f"{'passes' if rep.follows_beats else 'does not pass'} the strict test.")
 display(Markdown("\n".join(lines)))
 
 # %% [markdown]
@@ -676,7 +689,8 @@ attempt(check_tempo_map_beats, beats_from_tempo_map)
 # - Retiming is a DP over (music beat, dance beat) anchors with a rate term, skip terms and a
 #   drift bound, and a PCHIP warp through the anchors.
 # - BAS needs its shift control; on strictly periodic music even a perfectly locked dance stays
-#   below $z_{\max} = (1 - m)/s$.
+#   near $z_{\max} = (1 - m)/s$; `metrics.on_beat_reference` measures a song's own ceiling (20
+#   shifts and the circular wrap move it).
 # - What this run measured, from the numbers above:
 
 # %%
@@ -720,7 +734,8 @@ display(Markdown("\n".join([
 #
 # `python benchmarks/beats.py` scores both trackers on the whole held-out set (twelve songs,
 # swing, syncopation, a four-minute song among them); `mrd generate song.wav --out dance/`
-# prints the tempo and beat lines of sections 2 and 5 for any music file. Try the exercise's
+# prints the tempo and beat lines of sections 2 and 5 for any music file, and an energy line
+# (section 6's correlation; `--energy-weight 0.2` turns the energy term on). Try the exercise's
 # function on `gm_music.GM_SONGS`, or raise `energy_weight` and watch the energy correlation and
 # the BAS trade against each other.
 #
