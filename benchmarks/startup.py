@@ -21,6 +21,13 @@ lengths the line goes through both points. Writes ``benchmarks/results/startup.j
 - ``slope_cpu_s_per_music_s``: the per-second slopes of the three;
 - ``cpu_s``: every measured command by length (the least of the repeats, and all of them),
   ``peak_rss_mb``: the child's peak resident size;
+- ``import_floor_cpu_s``: a fresh ``python -c "import ..."`` of the libraries alone, under the
+  process settings ``mrd`` itself uses (fewer GC passes, none at exit), least of the repeats:
+  ``torch`` (the models), ``librosa`` (``librosa.onset`` and ``librosa.feature``, the music
+  features), both together, and ``pyrender`` (the contact sheet); what no change to mrdlib can
+  take off ``mrd generate`` while it computes librosa's features and runs torch models in one
+  process. ``target_under_import_floor``: whether the fixed-cost target is below the floor of
+  torch + librosa;
 - ``targets_hold``: whether each figure is under its target;
 - ``machine``, ``load_average_1min`` (before, after).
 """
@@ -87,6 +94,34 @@ def least(args: list, env: dict, repeats: int) -> dict:
                                                                        for r in runs]}
 
 
+#: The import floors: name -> the modules a bare interpreter imports.
+FLOORS = {"torch": "torch", "librosa": "librosa.onset, librosa.feature",
+          "torch + librosa": "torch, librosa.onset, librosa.feature", "pyrender": "pyrender"}
+
+
+#: What ``mrdlib.cli.main`` does to the process before a command runs (heap thresholds, fewer
+#: GC passes, no GC walk at exit), so a floor is measured under the same conditions.
+CLI_PROCESS_SETTINGS = ("import gc; from mrdlib.cli import GC_THRESHOLD, bound_heap_growth, "
+                        "cheap_exit; bound_heap_growth(); cheap_exit(); "
+                        "gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:]); ")
+
+
+def import_cpu(modules: str, env: dict, repeats: int) -> float:
+    """Least CPU seconds of a fresh ``python -c "import MODULES"`` (under the CLI's process
+    settings, ``CLI_PROCESS_SETTINGS``) over ``repeats`` runs."""
+    best = float("inf")
+    env = {**env, "PYOPENGL_PLATFORM": env.get("PYOPENGL_PLATFORM", "egl")}
+    code = CLI_PROCESS_SETTINGS + f"import {modules}"
+    for _ in range(repeats):
+        p = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _, status, ru = os.wait4(p.pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise RuntimeError(f"python -c 'import {modules}' failed")
+        best = min(best, ru.ru_utime + ru.ru_stime)
+    return round(best, 3)
+
+
 def line(lengths: list, costs: list) -> tuple:
     """(intercept, slope) of the least-squares line through (length, cost)."""
     import numpy as np
@@ -137,6 +172,12 @@ def main() -> None:
     for name in args.variants:
         figures[keys[name]] = round(fixed[name], 3)
     figures["slope_cpu_s_per_music_s"] = {name: round(slope[name], 4) for name in args.variants}
+    floors = {name: import_cpu(mods, env, repeats) for name, mods in FLOORS.items()}
+    print("import floors (CPU-s): " + ", ".join(f"{k} {v:.2f}" for k, v in floors.items()),
+          flush=True)
+    figures["import_floor_cpu_s"] = floors
+    figures["target_under_import_floor"] = TARGETS["generate_fixed_cpu_s"] < floors[
+        "torch + librosa"]
     figures["targets"] = dict(TARGETS)
     figures["targets_hold"] = {k: figures[k] < v for k, v in TARGETS.items() if k in figures}
     figures["cpu_s"] = cpu
