@@ -92,7 +92,12 @@ def test_the_beat_line_passes_a_dance_on_an_uneven_pulse_and_fails_one_on_anothe
     other = 0.5 + np.concatenate([[0.0], np.cumsum(
         np.round(np.random.default_rng(1).uniform(0.4, 0.8, 60) * FPS) / FPS)])
     line = report.beat_line(music, dance_on(other[other < 19.5], 601))
-    assert not line.endswith(": follows the beats"), line
+    assert ": follows the beats" not in line, line
+    # short of the test, the line says what a dance on every (tracked) beat would reach here
+    from mrdlib import metrics
+    ceiling = metrics.on_beat_reference(tracked, 20.0)
+    assert ceiling.z > 3
+    assert line.endswith(f"; a dance on every beat would reach z = {ceiling.z:.1f} here"), line
     assert report.beat_line(music, dance_on(tracked, 60)).startswith("beats: too short")
 
 

@@ -47,6 +47,12 @@ def test_notebook_hygiene(path):
             assert out["output_type"] != "error", f"stored error output in: {src[:60]}"
             if out.get("name") == "stderr":
                 pytest.fail(f"stderr (warning or progress bar) stored in: {src[:60]}")
+        # the kernel splits printing into chunks by timing; the build joins consecutive ones,
+        # so the stored layout is the same on every build
+        outs = c.get("outputs", [])
+        for a, b in zip(outs, outs[1:]):
+            assert not (a["output_type"] == b["output_type"] == "stream"
+                        and a["name"] == b["name"]), f"split stream output stored in: {src[:60]}"
     markdown = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
     assert markdown.lstrip().startswith("# "), "first cell must be the title"
     positions = [markdown.find(h) for h in HEADINGS]

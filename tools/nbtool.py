@@ -47,6 +47,23 @@ def to_notebook(src: str):
     return nb
 
 
+def merge_adjacent_streams(nb) -> None:
+    """Join each run of consecutive stream outputs of one name (stdout, stderr) into one output,
+    in place. The kernel splits a cell's printing into chunks by timing, so without this the
+    stored layout changes from build to build; the text, and its order around figures, stay."""
+    for cell in nb.cells:
+        merged = []
+        for out in cell.get("outputs", []):
+            prev = merged[-1] if merged else None
+            if (out.get("output_type") == "stream" and prev is not None
+                    and prev.get("output_type") == "stream" and prev.get("name") == out["name"]):
+                prev["text"] = "".join(prev["text"]) + "".join(out["text"])
+            else:
+                merged.append(out)
+        if "outputs" in cell:
+            cell["outputs"] = merged
+
+
 def build(src: str) -> float:
     import nbformat
     from nbclient import NotebookClient
@@ -65,6 +82,7 @@ def build(src: str) -> float:
         os.environ.update(env_backup)
     seconds = time.time() - t0
     nb = strip_output(nb, keep_output=True, keep_count=True, keep_id=False)
+    merge_adjacent_streams(nb)
     for cell in nb.cells:  # execution timestamps would change on every build
         cell.metadata = {k: v for k, v in cell.metadata.items() if k in ("tags",)}
     nb.metadata = {"kernelspec": dict(KERNELSPEC), "language_info": {"name": "python"}}

@@ -39,18 +39,25 @@ def tempo_line(music) -> str:
 
 
 def beat_line(music, motion) -> str:
-    """BAS of ``motion`` against the music's beats, beside the same dance shifted in time."""
+    """BAS of ``motion`` against the music's beats, beside the same dance shifted in time; when
+    the dance falls short of the strict test, the z a dance with a motion beat on every beat
+    would reach against the same shifts (``metrics.on_beat_reference``): on steady music that
+    ceiling itself is often under 3."""
     import warnings
 
-    from ..metrics import beat_alignment_report
+    from ..metrics import beat_alignment_report, on_beat_reference
     from ..metrics.protocols import MetricWarning
     beats = music.dance_beats("dynamic")
-    if len(motion) / float(motion.fps) < 3.0 or beats.size < 2:
+    fps = float(motion.fps)
+    if len(motion) / fps < 3.0 or beats.size < 2:
         return "beats: too short or too few beats to compare the dance with the music"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MetricWarning)
-        report = beat_alignment_report(motion.joints(), beats, float(motion.fps))
-    return str(report)
+        report = beat_alignment_report(motion.joints(), beats, fps)
+        if report.follows_beats:
+            return str(report)
+        ceiling = on_beat_reference(beats, (len(motion) - 1) / fps)
+    return f"{report}; a dance on every beat would reach z = {ceiling.z:.1f} here"
 
 
 #: Per-second loudness spread (std, dB) under which a song has no dynamics for a dance to follow.
