@@ -79,6 +79,33 @@ def test_a_ratio_below_the_bar_moves_nothing():
     np.testing.assert_allclose(fix_phase(b, e)[0], np.array([20, 40, 60]) / 30)   # + a half period
 
 
+def test_the_documented_bar_moves_house_and_keeps_punk_and_cha_cha():
+    """docs/REAL_MUSIC.md: rho 2.04 (house) moves the beats, 1.44 (punk) and 1.20 (cha-cha) do
+    not."""
+    b = np.array([10, 30, 50]) / 30
+    for rho, moves in ((2.04, True), (1.44, False), (1.20, False)):
+        e = np.zeros(100)
+        e[[10, 30, 50]] = 1.0
+        e[[20, 40]] = rho
+        assert fix_phase(b, e)[1] == pytest.approx(rho)
+        assert (not np.array_equal(fix_phase(b, e)[0], b)) is moves, rho
+
+
+def test_kick_onsets_add_up_to_the_rise_of_the_low_band_level():
+    """Silence, then a steady 60 Hz sine of amplitude A from 1 s: the onsets (the clipped rise of
+    log1p(1e3 P), P the band power of a Hann-windowed frame over n_fft) sum to the whole rise,
+    and by Parseval (the positive half of the spectrum holds half the energy) P = A^2 sum(w^2) / 4
+    for a sine inside the band."""
+    A = 0.3
+    t = np.arange(3 * SR) / SR
+    y = np.where(t >= 1.0, A * np.sin(2 * np.pi * 60.0 * t), 0.0)
+    e = kick_onsets(y, SR)
+    n_fft = int(2 ** np.ceil(np.log2(SR * bp.WINDOW_S)))
+    power = A ** 2 * (np.hanning(n_fft) ** 2).sum() / 4
+    assert e.sum() == pytest.approx(np.log1p(1e3 * power), rel=0.03)
+    assert e[:25].max() == 0.0 and e[35:].max() < 1e-3 * e.max()    # only around the attack
+
+
 def test_music_dance_beats_follow_the_kick_and_features_only_skip_the_check():
     m = Music.load(_song(16.0, hat_gain=3.0), SR)
     beats = m.dance_beats("dynamic")

@@ -81,6 +81,27 @@ def test_the_tempo_line_says_where_the_tempo_changes():
     assert int(bpm) == 132 and 17.0 <= float(where.rstrip(" s")) <= 23.0, line
 
 
+class Beatless:
+    """What tempo_line reads of a Music whose onset envelope is all zero."""
+    features = np.zeros((300, 35), np.float32)
+
+    def tempo(self, tracker):
+        return np.full(300, 120.0)
+
+    def dance_beats(self, tracker):
+        return np.arange(0.5, 10.0, 0.5)
+
+
+def test_an_onset_envelope_of_zeros_has_no_tempo():
+    assert report.tempo_line(Beatless()) == "tempo: no beats found (silent or beatless music)"
+    with_onsets = Beatless()
+    with_onsets.features = Beatless.features.copy()
+    with_onsets.features[10, 0] = 1.0
+    assert report.tempo_line(with_onsets) == "tempo 120 BPM"
+    with_onsets.tempo = lambda tracker: np.zeros(300)          # onsets, but no tempo found
+    assert report.tempo_line(with_onsets).startswith("tempo: no beats found")
+
+
 # ---- beats --------------------------------------------------------------------------------------
 def test_the_beat_line_passes_a_dance_on_an_uneven_pulse_and_fails_one_on_another_song():
     gaps = np.round(np.random.default_rng(0).uniform(0.4, 0.8, 60) * FPS) / FPS
@@ -129,6 +150,28 @@ def test_a_dance_livelier_in_the_quiet_half_does_not_and_gets_the_hint():
     assert 10.0 < spread < 16.0
     assert report.energy_line(QUIET_LOUD, dance_with_speed(livelier_early)).endswith(
         "dynamics")                                   # no hint given, none appended
+
+
+def test_moderate_dynamics_and_a_partial_follow_are_read_as_such():
+    """3 dB between the halves (a spread of 1.5 dB, above the 1 dB floor) and a dance whose speed
+    follows the level with noise on top (0.3 <= r < 0.6): still "moves more"."""
+    music = Music.load(clicks(QUIET_LOUD_BEATS, 20.0, lambda t: np.where(t < 10, 0.708, 1.0)), SR)
+    rng = np.random.default_rng(0)
+    noisy = np.where(np.arange(599) / FPS < 10, 0.5, 0.6) + np.repeat(
+        rng.uniform(0, 0.25, 20), 30)[:599]
+    line = report.energy_line(music, dance_with_speed(noisy))
+    spread = float(line.split("(spread ")[1].split(" dB")[0])
+    r = float(line.split("r = ")[1].split(" ")[0])
+    assert 1.2 < spread < 1.8 and 0.3 <= r < 0.6, line
+    assert line.endswith("it moves more where the music is louder")
+
+
+def test_four_seconds_are_enough_for_both_lines():
+    beats = np.arange(0.25, 4.5, 0.5)
+    music = Music.load(clicks(beats, 4.5, lambda t: np.where(t < 2, 0.05, 1.0)), SR)
+    dance = dance_with_speed(np.where(np.arange(134) / FPS < 2, 0.2, 1.0))
+    assert report.energy_line(music, dance).startswith("energy: per second")
+    assert report.beat_line(music, dance).startswith("BAS ")
 
 
 def test_music_without_dynamics_has_nothing_to_follow():

@@ -64,6 +64,21 @@ def test_music_loudness_is_the_pcm_level_on_the_feature_frames():
         music_loudness(Music.from_features(m.features))
 
 
+def test_music_past_full_scale_keeps_its_true_level():
+    """Samples peaking above 1 are stored divided by their peak (``pcm_scale``); the loudness is
+    of the samples as given: 4x the amplitude reads 12.04 dB louder, not clipped to the same."""
+    t = np.arange(3 * SR) / SR
+    y = (0.4 * np.sin(2 * np.pi * 440 * t)).astype(np.float32)
+    quiet, loud = Music.load(y, SR), Music.load(4 * y, SR)
+    assert quiet.pcm_scale == 1 and loud.pcm_scale == pytest.approx(1.6, rel=1e-3)
+    np.testing.assert_allclose(music_loudness(loud) - music_loudness(quiet),
+                               20 * np.log10(4), atol=0.01)
+    # a 1.6-peak sine: RMS 1.6 / sqrt(2), +1.07 dB (frames hold non-whole cycles: +-0.1 dB)
+    level = music_loudness(loud)[5:-5]
+    assert level.mean() == pytest.approx(20 * np.log10(1.6 / np.sqrt(2)), abs=0.02)
+    np.testing.assert_allclose(level, 20 * np.log10(1.6 / np.sqrt(2)), atol=0.1)
+
+
 @pytest.mark.parametrize("bad", [np.zeros((4, 2)), np.array([0.0, np.nan]), ["a"]])
 def test_bad_samples_are_named(bad):
     with pytest.raises(DataError, match="loudness_db samples"):
