@@ -198,6 +198,29 @@ def test_a_dance_on_the_beats_beats_its_shift_control():
         "no better than the same dance shifted: it does not follow these beats")
 
 
+def test_beats_at_or_after_the_last_frame_time_are_dropped():
+    """BAS sees music beats in [0, (T-1)/fps): one half a frame past it counts for nothing, one
+    half a frame before it (far from any motion beat) lowers the score."""
+    D = (T20 - 1) / FPS
+    bas = metrics.beat_align_score(DANCE, BEATS, FPS)
+    assert metrics.beat_align_score(DANCE, np.append(BEATS, D + 0.5 / FPS), FPS) == bas
+    assert metrics.beat_align_score(DANCE, np.append(BEATS, D - 0.5 / FPS), FPS) < bas
+
+
+def test_joint_speed_smooths_with_sigma_smoothing_s_times_fps_frames():
+    """A one-frame displacement of 1 m becomes a Gaussian bump whose peak is 1 / (sigma
+    sqrt(2 pi)) with sigma = 5/60 s * 30 fps = 2.5 frames (and 5 frames at 60 fps)."""
+    for fps in (30.0, 60.0):
+        P = np.zeros((101, 24, 3))
+        P[51:, :, 0] = 1.0                              # every joint jumps 1 m at frame 50 -> 51
+        raw = metrics.joint_speed(P, fps, 0.0)
+        assert raw[50] == 1.0 and raw.sum() == 1.0
+        smooth = metrics.joint_speed(P, fps)
+        sigma = 5 / 60 * fps
+        assert smooth[50] == pytest.approx(1 / (sigma * np.sqrt(2 * np.pi)), rel=0.01)
+        assert smooth.sum() == pytest.approx(1.0, abs=1e-9)
+
+
 def test_shifting_the_music_by_half_a_period_lowers_bas():
     p = 0.5
     beats = np.arange(1, 40) * p                                 # 0.5 .. 19.5 s
