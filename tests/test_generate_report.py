@@ -96,22 +96,25 @@ def test_an_onset_envelope_of_zeros_has_no_tempo():
     assert report.tempo_line(Beatless()) == "tempo: no beats found (silent or beatless music)"
     with_onsets = Beatless()
     with_onsets.features = Beatless.features.copy()
-    with_onsets.features[10, 0] = 1.0
+    with_onsets.features[::15, 0] = 1.0                      # an onset every 0.5 s
     assert report.tempo_line(with_onsets) == "tempo 120 BPM"
     with_onsets.tempo = lambda tracker: np.zeros(300)          # onsets, but no tempo found
     assert report.tempo_line(with_onsets).startswith("tempo: no beats found")
 
 
 # ---- beats --------------------------------------------------------------------------------------
-def test_the_beat_line_passes_a_dance_on_an_uneven_pulse_and_fails_one_on_another_song():
-    gaps = np.round(np.random.default_rng(0).uniform(0.4, 0.8, 60) * FPS) / FPS
-    beats = 0.5 + np.concatenate([[0.0], np.cumsum(gaps)])
+def ramp(first_s, last_s, n=60):
+    """Beat times from 0.5 s whose intervals glide from ``first_s`` to ``last_s``."""
+    return 0.5 + np.concatenate([[0.0], np.cumsum(np.linspace(first_s, last_s, n))])
+
+
+def test_the_beat_line_passes_a_dance_on_a_tempo_ramp_and_fails_one_on_another_song():
+    beats = ramp(0.62, 0.42)                        # 97 -> 143 BPM: shifts cannot re-align it
     beats = beats[beats < 19.5]
     music = Music.load(clicks(beats, 20.0), SR)
     tracked = music.dance_beats("dynamic")
     assert report.beat_line(music, dance_on(tracked, 601)).endswith(": follows the beats")
-    other = 0.5 + np.concatenate([[0.0], np.cumsum(
-        np.round(np.random.default_rng(1).uniform(0.4, 0.8, 60) * FPS) / FPS)])
+    other = ramp(0.42, 0.62)                        # the opposite ramp
     line = report.beat_line(music, dance_on(other[other < 19.5], 601))
     assert ": follows the beats" not in line, line
     # short of the test, the line says what a dance on every (tracked) beat would reach here
@@ -172,6 +175,22 @@ def test_four_seconds_are_enough_for_both_lines():
     dance = dance_with_speed(np.where(np.arange(134) / FPS < 2, 0.2, 1.0))
     assert report.energy_line(music, dance).startswith("energy: per second")
     assert report.beat_line(music, dance).startswith("BAS ")
+
+
+def test_music_without_a_pulse_gets_no_tempo_and_no_bas():
+    """A steady tone, white noise and clicks at random times: the tracker would still lay a grid
+    at about 120 BPM; the lines say there is no clear pulse instead."""
+    rng = np.random.default_rng(0)
+    t = np.arange(20 * SR) / SR
+    random_clicks = clicks(np.sort(rng.uniform(0.2, 19.8, 40)), 20.0)
+    for y in (0.3 * np.sin(2 * np.pi * 440 * t), 0.1 * rng.standard_normal(len(t)),
+              random_clicks):
+        music = Music.load(y.astype(np.float32), SR)
+        assert report.tempo_line(music).startswith("tempo: no clear pulse (the onset envelope")
+        assert report.beat_line(music, dance_on(np.arange(0.5, 20, 0.5), 601)).endswith(
+            "so BAS is not reported")
+    steady = Music.load(clicks(QUIET_LOUD_BEATS, 20.0), SR)
+    assert report.tempo_line(steady) == "tempo 120 BPM"
 
 
 def test_music_without_dynamics_has_nothing_to_follow():

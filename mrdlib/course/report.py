@@ -1,6 +1,6 @@
 """One-line answers for ``mrd generate``: what tempo the music has, and does the dance follow it?
 
-    tempo_line(music)          "tempo 96 BPM, 132 BPM from 40.1 s"
+    tempo_line(music)          "tempo 96 BPM, 132 BPM from 40.1 s" (or: no clear pulse)
     beat_line(music, motion)   "BAS 0.61 vs 0.35 +- 0.14 for the same dance shifted (z = 1.8): ..."
     energy_line(music, motion) "energy: the dance's motion per second follows the loudness ..."
 
@@ -16,6 +16,17 @@ import numpy as np
 
 from .. import beats as beat_tracking
 from ..audio import FEATURE_FPS, tempo_from_beats
+from ..pulse import WEAK_PULSE, pulse_clarity
+
+
+def _no_pulse(music) -> str:
+    """'' when the music has a clear pulse (``pulse.pulse_clarity`` of its onset envelope at
+    least ``WEAK_PULSE``), else what to print instead of a tempo."""
+    clarity = pulse_clarity(music.features[:, 0], FEATURE_FPS)
+    if clarity >= WEAK_PULSE:
+        return ""
+    return (f"no clear pulse (the onset envelope repeats at {clarity:.2f} one beat later, under "
+            f"{WEAK_PULSE:g}): the tracker's beats would be a guess")
 
 
 def tempo_line(music) -> str:
@@ -23,6 +34,9 @@ def tempo_line(music) -> str:
     curve = np.atleast_1d(music.tempo("dynamic"))
     if not music.features[:, 0].any() or curve.size == 0 or not (curve > 0).any():
         return "tempo: no beats found (silent or beatless music)"
+    no_pulse = _no_pulse(music)
+    if no_pulse:
+        return f"tempo: {no_pulse}"
     changes = beat_tracking.tempo_changes(curve, FEATURE_FPS)
     # The curve moves in whole frames per beat (30 fps: 128.6, 138.5 BPM near 132); each
     # section's tempo is read from its beats instead (60 / least-squares beat period).
@@ -49,6 +63,9 @@ def beat_line(music, motion) -> str:
     from ..metrics.protocols import MetricWarning
     beats = music.dance_beats("dynamic")
     fps = float(motion.fps)
+    no_pulse = "" if len(motion) / fps < 3.0 else _no_pulse(music)
+    if no_pulse:
+        return f"beats: {no_pulse}, so BAS is not reported"
     if len(motion) / fps < 3.0 or beats.size < 2:
         return "beats: too short or too few beats to compare the dance with the music"
     with warnings.catch_warnings():
