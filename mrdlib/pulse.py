@@ -10,8 +10,8 @@ mean-removed onset envelope ``o`` over the lags of 30 to 200 BPM:
 
 (unbiased for the lag: each lag's sum is divided by the number of its products). On the held-out
 General MIDI songs it is 0.48 (a tempo ramp blurs the repetition) to 0.96; on a steady tone 0.02,
-white noise 0.08 and clicks at random times 0.09. Under ``WEAK_PULSE`` the music counts as having
-no clear pulse. Slow swells without a beat (a drone, noise fading in and out) repeat too, at
+white noise 0.08 and clicks at random times about 0.1. Under ``WEAK_PULSE`` the music counts as
+having no clear pulse. Slow swells without a beat (a drone, noise fading in and out) repeat too, at
 0.4-0.5: this is a test against music without onsets, not a beat detector.
 """
 from __future__ import annotations

@@ -58,6 +58,7 @@ from mrdlib.data import gm_music
 from mrdlib.graph.stage1 import stage1
 from mrdlib.loudness import music_loudness
 from mrdlib.music import Music
+from mrdlib.pulse import WEAK_PULSE, pulse_clarity
 
 mrdlib.setup_notebook()
 plt.rcParams.update({"figure.dpi": 150, "savefig.dpi": 150, "font.size": 10,
@@ -213,6 +214,39 @@ for n in NAMES:
               f"{f_measure(songs[n].beats_s, music[n].dance_beats(tr)):8.3f}")
 print(f"median over these rows {np.median(lags) * 1000:.0f} ms, "
       f"against TRACKER_LAG_S {beats.TRACKER_LAG_S * 1000:.0f} ms")
+
+# %% [markdown]
+# ### Is there a pulse at all?
+#
+# A tracker always returns beats: on a steady tone or on noise it still lays a grid at about its
+# prior tempo, and a tempo or BAS read from that grid is a guess. Music with a pulse has an onset
+# envelope $o$ (mean removed, $T$ frames) that repeats itself one beat later, so
+# `mrdlib.pulse.pulse_clarity` takes the largest normalised autocorrelation over the beat
+# periods $l$ of 30 to 200 BPM:
+#
+# $$a(l) = \frac{\frac{1}{T - l}\sum_t o_t\, o_{t+l}}{\frac{1}{T}\sum_t o_t^2}, \qquad
+# \text{clarity} = \max_{l} a(l).$$
+#
+# `mrd generate` prints "no clear pulse" instead of a tempo and a BAS under `pulse.WEAK_PULSE`.
+# The three songs, and three signals without a beat:
+
+# %%
+rng = np.random.default_rng(0)
+t_s = np.arange(20 * 22050) / 22050
+random_clicks = np.zeros_like(t_s)
+for start in np.sort(rng.uniform(0.2, 19.8, 40)):
+    i = int(start * 22050)
+    random_clicks[i:i + 440] += 0.5 * np.sin(2 * np.pi * 1000 * t_s[:440]) * np.exp(
+        -t_s[:440] / 0.004)
+no_beat = {"steady 440 Hz tone": 0.3 * np.sin(2 * np.pi * 440 * t_s),
+           "white noise": 0.1 * rng.standard_normal(len(t_s)),
+           "clicks at random times": random_clicks}
+print(f"{'music':24s} pulse clarity   (no clear pulse under {WEAK_PULSE:g})")
+for n in NAMES:
+    print(f"{n:24s} {pulse_clarity(music[n].features[:, 0]):6.2f}")
+for name, y in no_beat.items():
+    clarity = pulse_clarity(Music.load(y.astype(np.float32), 22050).features[:, 0])
+    print(f"{name:24s} {clarity:6.2f}")
 
 # %% [markdown]
 # ## 4. Retiming stage 1 onto the beats
@@ -686,6 +720,8 @@ attempt(check_tempo_map_beats, beats_from_tempo_map)
 #   per song and one with a local tempo share Ellis's dynamic program and differ in $\tau$ only.
 # - Tracked beats trail the true ones (the onset envelope peaks after the attack); the library
 #   moves the beats the dance is retimed onto earlier by `TRACKER_LAG_S`.
+# - A tracker returns beats even without a pulse; the pulse clarity (how much the onset envelope
+#   repeats one beat later) says whether there was one to find.
 # - Retiming is a DP over (music beat, dance beat) anchors with a rate term, skip terms and a
 #   drift bound, and a PCHIP warp through the anchors.
 # - BAS needs its shift control; on strictly periodic music even a perfectly locked dance stays
