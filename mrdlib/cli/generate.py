@@ -178,7 +178,7 @@ def _generate(args) -> int:
     from ..course.report import beat_line, energy_line, tempo_line
     log(tempo_line(music))
     log(beat_line(music, gen.motion))
-    weight = pipe.profile.stage1.energy_weight if stage1_config is None else args.energy_weight
+    weight = (stage1_config or pipe.profile.stage1).energy_weight
     hint = "" if weight else "try --energy-weight 0.2 (stage 1's loudness term)"
     log(energy_line(music, gen.motion, hint))
     with output_set(out, "generate") as tmp:

@@ -61,13 +61,16 @@ def beat_line(music, motion) -> str:
 
     from ..metrics import beat_alignment_report, on_beat_reference
     from ..metrics.protocols import MetricWarning
-    beats = music.dance_beats("dynamic")
     fps = float(motion.fps)
-    no_pulse = "" if len(motion) / fps < 3.0 else _no_pulse(music)
+    too_few = "beats: too short or too few beats to compare the dance with the music"
+    if len(motion) / fps < 3.0:
+        return too_few
+    no_pulse = _no_pulse(music)
     if no_pulse:
         return f"beats: {no_pulse}, so BAS is not reported"
-    if len(motion) / fps < 3.0 or beats.size < 2:
-        return "beats: too short or too few beats to compare the dance with the music"
+    beats = music.dance_beats("dynamic")
+    if beats.size < 2:
+        return too_few
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MetricWarning)
         report = beat_alignment_report(motion.joints(), beats, fps)

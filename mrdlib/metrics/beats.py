@@ -353,13 +353,8 @@ def on_beat_reference(music_beats_s, duration_s: float, *, n_shifts: int = 20,
     ``MetricWarning``."""
     v = get_variant(variant)
     beats = _beat_times(music_beats_s)
-    _check_count("on_beat_reference n_shifts", n_shifts)
-    check_positive("on_beat_reference min_shift_s", min_shift_s,
-                   "a positive, finite number of seconds")
-    check_positive("on_beat_reference duration_s", duration_s,
-                   "a positive, finite number of seconds")
+    offsets = shift_offsets(duration_s, n_shifts, seed=seed, min_shift_s=min_shift_s)  # checks
     D = float(duration_s)
-    offsets = shift_offsets(D, n_shifts, seed=seed, min_shift_s=min_shift_s)
     beats = beats[(beats >= 0) & (beats < D)]
     if len(beats) == 0:
         warnings.warn(f"on_beat_reference: no music beats inside {D:.2f} s; score and control 0",
