@@ -413,7 +413,9 @@ def beat_features(beat_times_s, n_frames: int, fps: float = FEATURE_FPS,
 
     The local period is the interval of the two beats around ``t`` (the first/last interval
     outside them); with a single beat it is ``default_period_s``. With no beats the distance is
-    1 and the phase 0 everywhere.
+    1 and the phase 0 everywhere. Every beat marks its frame in the one-hot; for the distance
+    and the phase, a beat closer than one frame to the previous one is merged into it (two beats
+    a subnormal interval apart would otherwise divide 0 by 0).
     """
     b = np.sort(np.asarray(beat_times_s, dtype=np.float64).ravel())
     if not np.isfinite(b).all():
@@ -429,6 +431,7 @@ def beat_features(beat_times_s, n_frames: int, fps: float = FEATURE_FPS,
     t = np.arange(n_frames) / fps
     idx = np.rint(b * fps).astype(np.int64)
     out[idx[(idx >= 0) & (idx < n_frames)], 0] = 1.0
+    b = b[np.concatenate([[True], np.diff(b) >= 1.0 / fps])]
 
     # k = index of the last beat at or before t (-1 before the first beat).
     k = np.searchsorted(b, t, side="right") - 1

@@ -165,6 +165,18 @@ def test_beat_features_ranges(beats, n_frames):
     assert set(on.tolist()) == inside
 
 
+def test_beats_closer_than_a_frame_are_merged_for_distance_and_phase():
+    """The case hypothesis found now and then (two beats 5e-324 s apart gave NaN), fixed: such
+    beats count as one for the distance and the phase, and both still mark the one-hot."""
+    bf = A.beat_features([0.0, 5e-324], 1, fps=30)
+    assert np.isfinite(bf).all() and bf.tolist() == [[1.0, 0.0, 0.0]]
+    near = A.beat_features([1.0, 1.01, 2.0], 90, fps=30)
+    far = A.beat_features([1.0, 2.0], 90, fps=30)
+    np.testing.assert_array_equal(near[:, 1:], far[:, 1:])
+    np.testing.assert_array_equal(near[:, 0], far[:, 0])       # 1.01 s rounds to frame 30 too
+    assert A.beat_features([1.0, 1.04, 2.0], 90, fps=30)[:, 1:].tolist() != far[:, 1:].tolist()
+
+
 # ---------------------------------------------------------------- loading
 
 def test_stereo_44k_file_downmixed_and_resampled(tmp_path):
