@@ -7,7 +7,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= mrd_out
 
-.PHONY: demo test unit lint notebooks nbcheck slides bench stubs setup system-deps clean
+.PHONY: demo test unit lint notebooks nbcheck slides bench stubs setup system-deps clean \
+	course-models
 
 demo: $(STAMP)
 	$(BIN)/mrd demo --out $(OUT)
@@ -95,6 +96,11 @@ nbcheck-matplotlib: $(STAMP)
 	$(BIN)/python tools/warm_cache.py
 	MRD_RENDER_BACKEND=matplotlib $(BIN)/python -m pytest -q --nbval notebooks \
 	  --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
+
+# The shipped course models (mrdlib/course/models/): trained in an empty cache and written with
+# their manifest (hashes, recipe, key, time). Then regenerate the notebooks and the benchmarks.
+course-models: $(STAMP)
+	$(BIN)/python tools/course_models.py
 
 stubs: $(STAMP)
 	$(BIN)/python -m mrdlib.data.synth --write-stubs data_stubs

@@ -111,8 +111,11 @@ def test_tempo_of_a_long_envelope_in_blocks_equals_one_call(monkeypatch):
 
 
 def test_features_of_a_long_song_in_blocks_equal_one_call(monkeypatch):
-    """Spectrograms a block of frames at a time above audio.FEATURE_BLOCK_FRAMES: the mel-based
-    columns (onset envelope, MFCC, peaks, beats) are exact; the chroma agrees to rounding."""
+    """Spectrograms a block of frames at a time above audio.FEATURE_BLOCK_FRAMES: the onset
+    peaks and the beats are exact; the onset envelope, the MFCC and the chroma agree to float32
+    rounding. (The mel and chroma filter banks are matrix products: BLAS promises no bitwise
+    equality between products of different shapes. OpenBLAS's Haswell kernels differ in the last
+    bits, up to 3e-5 on MFCC values of ~100; its SandyBridge kernels do not.)"""
     from mrdlib import audio
     sr = 22050
     rng = np.random.default_rng(2)
@@ -124,11 +127,17 @@ def test_features_of_a_long_song_in_blocks_equal_one_call(monkeypatch):
     whole = audio.music_features(y, sr)
     monkeypatch.setattr(audio, "FEATURE_BLOCK_FRAMES", 400)     # 4 blocks, 150-frame margins
     blocks = audio.music_features(y, sr)
-    chroma = audio.FEATURE_SLICES["chroma"]
-    others = np.ones(whole.shape[1], bool)
-    others[chroma] = False
-    np.testing.assert_array_equal(blocks[:, others], whole[:, others])
+    chroma, mfcc = audio.FEATURE_SLICES["chroma"], audio.FEATURE_SLICES["mfcc"]
+    onset = audio.FEATURE_SLICES["onset_env"]
+    exact = np.ones(whole.shape[1], bool)
+    exact[chroma] = exact[mfcc] = exact[onset] = False
+    assert exact.sum() == 2                                    # the onset peaks and the beats
+    np.testing.assert_array_equal(blocks[:, exact], whole[:, exact])
+    np.testing.assert_allclose(blocks[:, onset], whole[:, onset], rtol=1e-5, atol=1e-6)
+    # float32: a few ulp of |MFCC| <= ~600 (one ulp of 512 is 6e-5)
+    np.testing.assert_allclose(blocks[:, mfcc], whole[:, mfcc], rtol=1e-5, atol=2e-4)
     np.testing.assert_allclose(blocks[:, chroma], whole[:, chroma], atol=1e-5)
+    assert np.abs(whole[:, mfcc]).max() > 50                   # MFCC worth comparing
     assert whole[:, chroma].std() > 0.05                       # a chroma worth comparing
 
 

@@ -82,26 +82,193 @@ def _publish(tmp: Path, final: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def cached_model(kind: str, profile: str, key: str, train: Callable[[], tuple], load: Callable,
-                 progress: bool | None = None):
-    """Load ``models/<kind>-<profile>-<key>`` with ``load(folder)``, or call ``train()`` ->
-    ``(model, meta)``, save it there (``model.save(folder, meta=meta)``) and return it. A corrupt
-    entry (ModelError on load) is trained again. Training is announced on stderr first (the
-    ``progress`` switch of ``mrdlib.progress``)."""
+def cached_model(kind: str, profile: str, key, train: Callable[[], tuple], load: Callable,
+                 progress: bool | None = None, *, recipe: dict | None = None,
+                 shipped_name: str | None = None):
+    """The model ``kind`` of ``profile``: the shipped copy when one has ``recipe``'s key (checked
+    against its manifest), else ``models/<kind>-<profile>-<key>`` of the cache loaded with
+    ``load(folder)``, or ``train()`` -> ``(model, meta)`` saved there (``model.save(folder,
+    meta=meta)``) and loaded back. ``key`` may be a callable (computed only when the cache is
+    used). A corrupt cache entry (ModelError on load) is trained again. Training is announced on
+    stderr first (the ``progress`` switch of ``mrdlib.progress``).
+
+    ``shipped_name``: the request is the shipped course model of that name (a named profile with
+    its own settings). When the shipped copy was made by other code or settings, ``ModelError``
+    says what changed and how to remake it; nothing is trained. ``MRD_COURSE_MODELS=train``
+    ignores the shipped models."""
+    rkey = recipe_key(recipe) if recipe is not None else None
+    if rkey is not None and _use_shipped():
+        models = shipped_manifest().get("models", {})
+        for name, entry in sorted(models.items()):
+            if entry.get("key") == rkey:
+                model = load(verify_shipped(name))
+                _remember(model, name, SHIPPED_DIR / name, recipe, rkey, trained=False)
+                return model
+        if shipped_name is not None and shipped_name in models:
+            reason = _stale_reason(models[shipped_name], recipe)
+            raise ModelError(
+                f"{SHIPPED_DIR / shipped_name}: the shipped course model was made by other code "
+                f"or settings than this mrdlib's (changed: {reason}); remake the course models "
+                f"with `{REMAKE_COMMAND}`, or set {COURSE_MODELS_ENV}=train to train this one "
+                f"into the cache")
+    key = key() if callable(key) else key
     final = cache_dir() / "models" / f"{kind}-{profile}-{key}"
     if final.exists():
         try:
-            return load(final)
+            model = load(final)
+            _remember(model, shipped_name, final, recipe, rkey, trained=False)
+            return model
         except ModelError:
             shutil.rmtree(final, ignore_errors=True)
     announce(f"first run: training the {kind} model of the {profile} profile; it is cached in "
              f"{final.parent} for later runs", progress)
+    import time
+    t0 = time.perf_counter()
     model, meta = train()
+    seconds = time.perf_counter() - t0
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{kind}-", dir=final.parent))
     model.save(tmp, meta=meta)
     _publish(tmp, final)
-    return load(final)
+    model = load(final)
+    _remember(model, shipped_name, final, recipe, rkey, trained=True, seconds=seconds)
+    return model
+
+
+def _remember(model, name, folder, recipe, rkey, *, trained: bool, seconds: float = 0.0):
+    """Note where ``model`` came from (``OBTAINED``) and give it its recipe key
+    (``model.meta["recipe_key"]``), which the recipes of the models built on it read."""
+    if rkey is None:
+        return
+    meta = getattr(model, "meta", None)
+    if isinstance(meta, dict):
+        model.meta = {**meta, "recipe_key": rkey}
+    OBTAINED.append({"name": name, "folder": Path(folder), "recipe": recipe, "key": rkey,
+                     "trained": trained, "seconds": seconds})
+
+
+# ------------------------------------------------------------------------------------------------
+# Shipped course models: in the repository, loaded by default, never trained
+# ------------------------------------------------------------------------------------------------
+
+#: The course models that ship with mrdlib (``make course-models`` remakes them): one folder per
+#: model, as ``cached_model`` saves it, and ``manifest.json`` with, for each, the SHA-256 of its
+#: files, its recipe (the settings it was made with and the SHA-256 of every source file that
+#: decides its weights) and the recipe's key. Training amplifies the floating-point differences
+#: between CPUs' BLAS and oneDNN kernels, so a model trained on another machine differs; these
+#: files are what every machine loads, and the stored notebook outputs are made with them.
+SHIPPED_DIR = Path(__file__).resolve().parent / "models"
+SHIPPED_MANIFEST = "manifest.json"
+#: ``MRD_COURSE_MODELS``: ``shipped`` (default) loads the shipped models and refuses to train a
+#: course model whose shipped copy the code no longer makes; ``train`` ignores them and trains
+#: into the cache (what ``make course-models`` does, in an empty cache).
+COURSE_MODELS_ENV = "MRD_COURSE_MODELS"
+REMAKE_COMMAND = "make course-models"
+
+
+def source_hashes(*relative_paths: str) -> dict:
+    """{path relative to mrdlib: SHA-256} of the source files named by ``relative_paths`` (as
+    ``source_fingerprint`` reads them; line endings normalised, so a Windows checkout gives the
+    same hashes)."""
+    pkg = Path(__file__).resolve().parent.parent
+    found = {}
+    for rel in relative_paths:
+        p = pkg / rel
+        files = sorted(p.rglob("*.py")) if p.is_dir() else sorted(pkg.glob(rel))
+        for f in files:
+            text = f.read_bytes().replace(b"\r\n", b"\n")
+            found[f.relative_to(pkg).as_posix()] = hashlib.sha256(text).hexdigest()
+    return dict(sorted(found.items()))
+
+
+def recipe_key(recipe: dict) -> str:
+    """The key of a recipe: SHA-256 (first 16 hex digits) of its canonical JSON."""
+    blob = json.dumps(recipe, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _settings(value) -> dict:
+    """A config (dataclass or ``to_dict``-able) as plain JSON values."""
+    d = value.to_dict() if hasattr(value, "to_dict") else dataclasses.asdict(value)
+    return json.loads(json.dumps(d, default=str))
+
+
+def _is_named_profile(prof) -> bool:
+    """``prof`` is one of the named trees unchanged (``Profile.tiny()``, not a variant of it)."""
+    try:
+        return prof.to_dict() == profiles.resolve(prof.name).to_dict()
+    except Exception:
+        return False
+
+
+def shipped_manifest(folder: Path | None = None) -> dict:
+    """The shipped models' manifest ({} when there is none); ``ModelError`` when unreadable."""
+    path = Path(folder or SHIPPED_DIR) / SHIPPED_MANIFEST
+    if not path.is_file():
+        return {}
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(manifest, dict) or not isinstance(manifest.get("models"), dict):
+            raise ValueError("no 'models' object")
+        return manifest
+    except (OSError, ValueError) as e:
+        raise ModelError(f"{path}: expected the shipped course models' manifest (JSON with a "
+                         f"'models' object), found an unreadable file ({e})") from None
+
+
+def _stale_reason(entry: dict, recipe: dict) -> str:
+    """What differs between a shipped entry's recipe and ``recipe`` (settings, sources)."""
+    made = entry.get("recipe", {})
+    changed = [k for k in sorted(set(made.get("settings", {})) | set(recipe["settings"]))
+               if made.get("settings", {}).get(k) != recipe["settings"].get(k)]
+    old, new = made.get("sources", {}), recipe["sources"]
+    edited = sorted(f for f in set(old) | set(new) if old.get(f) != new.get(f))
+    upstream = [k for k in sorted(set(made.get("upstream", {})) | set(recipe["upstream"]))
+                if made.get("upstream", {}).get(k) != recipe["upstream"].get(k)]
+    parts = ([f"settings {', '.join(changed)}"] if changed else []) + \
+        ([f"source {', '.join(edited[:4])}" + (f" and {len(edited) - 4} more" if
+                                                len(edited) > 4 else "")] if edited else []) + \
+        ([f"the {', '.join(upstream)} model it is built on"] if upstream else [])
+    return "; ".join(parts) or "its recipe"
+
+
+def verify_shipped(name: str, folder: Path | None = None) -> Path:
+    """The folder of the shipped model ``name`` after checking every file against the manifest
+    (``ModelError`` naming the file when one is missing, changed, or not listed)."""
+    from .manifest import folder_files, sha256_file
+    root = Path(folder or SHIPPED_DIR)
+    entry = shipped_manifest(root).get("models", {}).get(name)
+    if entry is None:
+        raise ModelError(f"{root / SHIPPED_MANIFEST}: expected an entry for the course model "
+                         f"{name!r}, found none (remake them with `{REMAKE_COMMAND}`)")
+    where = root / name
+    files = entry.get("files", {})
+    present = set(folder_files(where)) if where.is_dir() else set()
+    for rel, digest in sorted(files.items()):
+        if rel not in present:
+            raise ModelError(f"{where / rel}: listed in the shipped manifest but missing "
+                             f"(remake the course models with `{REMAKE_COMMAND}`)")
+        if sha256_file(where / rel) != digest:
+            raise ModelError(f"{where / rel}: its SHA-256 differs from the shipped manifest (the "
+                             f"file was changed or corrupted; `{REMAKE_COMMAND}` remakes it)")
+    extra = sorted(present - set(files))
+    if extra:
+        raise ModelError(f"{where / extra[0]}: found in a shipped model folder but not listed in "
+                         f"its manifest")
+    return where
+
+
+#: {"name", "folder", "recipe", "key", "trained", "seconds"} of every course model this
+#: process got through ``cached_model`` with a recipe, in order (``make course-models`` reads it).
+OBTAINED: list = []
+
+
+def _use_shipped() -> bool:
+    mode = os.environ.get(COURSE_MODELS_ENV, "shipped").strip().lower() or "shipped"
+    if mode not in ("shipped", "train"):
+        raise ModelError(f"{COURSE_MODELS_ENV}={mode!r}: expected 'shipped' (load the models in "
+                         f"the repository) or 'train' (train course models into the cache)")
+    return mode == "shipped"
 
 
 def contrastive_key(cm) -> str:
@@ -118,8 +285,8 @@ def contrastive_key(cm) -> str:
 # ------------------------------------------------------------------------------------------------
 
 #: Source files whose code decides the synthetic data and its windows.
-DATA_SOURCES = ("data/synth*.py", "data/windows.py", "audio.py", "beats.py", "motion.py",
-                "skeleton.py", "rotations.py")
+DATA_SOURCES = ("data/synth*.py", "data/windows.py", "windows.py", "audio.py", "beats.py",
+                "motion.py", "skeleton.py", "rotations.py")
 #: Source files whose code decides the diffusion model's trained weights (the inference-only
 #: modules -- refine, contact clean-up, long-form stitching -- are left out, so changing how
 #: stage 2 runs does not retrain it).
@@ -262,26 +429,42 @@ def contrastive_data_summary(profile=None, config=None,
     return summary
 
 
+def contrastive_recipe(prof, config=None) -> dict:
+    """What decides the course contrastive model's weights, machine-independently: the world
+    and the contrastive settings, and the source of ``contrastive/`` and of the data."""
+    config = config or prof.contrastive
+    return {"settings": {"world": _settings(prof.world), "contrastive": _settings(config)},
+            "sources": source_hashes("contrastive", *DATA_SOURCES), "upstream": {}}
+
+
 def contrastive(profile: str | None = None, *, config=None, progress: bool | None = None):
-    """The course's ContrastiveModel for ``profile`` (eval mode): from the cache, or trained
-    deterministically on ``contrastive_data(profile)`` (tiny: well under a minute on 2 cores).
-    ``model.meta`` holds the training ``history``, the data fingerprint and the profile."""
+    """The course's ContrastiveModel for ``profile`` (eval mode): the shipped one
+    (``SHIPPED_DIR``) when its recipe matches, else from the cache, or trained deterministically
+    on ``contrastive_data(profile)`` (tiny: well under a minute on 2 cores). ``model.meta`` holds
+    the training ``history``, the data fingerprint, the profile and the ``recipe_key``."""
     from ..contrastive import ContrastiveModel, train_contrastive
 
     prof = profiles.resolve(profile)
     name = prof.name
+    default = config is None and _is_named_profile(prof)
     config = config or prof.contrastive
-    summary = contrastive_data_summary(prof, config, progress=progress)
-    data_fp = summary.fingerprints["train"] + summary.fingerprints["val"]
-    key = cache_key(config=config.to_dict(), data=data_fp, src=source_fingerprint("contrastive"))
+
+    def key():
+        summary = contrastive_data_summary(prof, config, progress=progress)
+        data_fp = summary.fingerprints["train"] + summary.fingerprints["val"]
+        return cache_key(config=config.to_dict(), data=data_fp,
+                         src=source_fingerprint("contrastive"))
 
     def train():
         data = contrastive_data(prof, config, progress=progress)
+        data_fp = data.train.fingerprint() + data.val.fingerprint()
         result = train_contrastive(config, data.train, val_windows=data.val, progress=progress)
         return result.model, {"history": result.history, "data_fingerprint": data_fp,
                               "profile": name, "mrdlib": __version__}
 
-    return cached_model("contrastive", name, key, train, ContrastiveModel.load, progress)
+    return cached_model("contrastive", name, key, train, ContrastiveModel.load, progress,
+                        recipe=contrastive_recipe(prof, config),
+                        shipped_name=f"contrastive-{name}" if default else None)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -289,15 +472,29 @@ def contrastive(profile: str | None = None, *, config=None, progress: bool | Non
 # ------------------------------------------------------------------------------------------------
 
 
+def diffusion_recipe(prof, config=None, train_config=None, retrieval: bool = True,
+                     contrastive_recipe_key: str = "") -> dict:
+    """What decides a course diffusion model's weights, machine-independently: the world, the
+    diffusion and training settings, whether candidates are retrieved, the contrastive model's
+    recipe key and the source of ``DIFFUSION_TRAINING_SOURCES`` and of the data."""
+    return {"settings": {"world": _settings(prof.world),
+                         "diffusion": _settings(config or prof.diffusion),
+                         "train": _settings(train_config or prof.diffusion_train),
+                         "retrieval": bool(retrieval)},
+            "sources": source_hashes(*DIFFUSION_TRAINING_SOURCES, *DATA_SOURCES),
+            "upstream": {"contrastive": contrastive_recipe_key}}
+
+
 def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None, config=None,
               progress: bool | None = None, contrastive_model=None):
     """The course's stage-2 DiffusionModel for ``profile`` (EMA weights, eval mode, contrastive
-    encoders attached), cached or trained deterministically on the contrastive model's training
-    windows (``contrastive_data``), with candidates retrieved by the course contrastive model from
-    other songs. ``retrieval=False``: the diffusion-only baseline, same model and training budget
-    with the candidates always dropped. ``steps`` overrides the profile's training steps (the
-    benchmark trains longer). ``model.meta`` holds the training history and timing. The key
-    covers the configs, the data, the contrastive model and ``DIFFUSION_TRAINING_SOURCES``."""
+    encoders attached): the shipped one when its recipe matches, else cached or trained
+    deterministically on the contrastive model's training windows (``contrastive_data``), with
+    candidates retrieved by the course contrastive model from other songs. ``retrieval=False``:
+    the diffusion-only baseline, same model and training budget with the candidates always
+    dropped. ``steps`` overrides the profile's training steps. ``model.meta`` holds the training
+    history and timing. The cache key covers the configs, the data, the contrastive model and
+    ``DIFFUSION_TRAINING_SOURCES``."""
     import time
 
     from ..contrastive.train import fixed_threads
@@ -308,18 +505,28 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     prof = profiles.resolve(profile)
     name = prof.name
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
-    summary = contrastive_data_summary(prof, progress=progress)
-    cfg = diffusion_config(prof, cm, summary.window, config=config, retrieval=retrieval)
     tcfg = prof.diffusion_train if steps is None else dataclasses.replace(prof.diffusion_train,
                                                                           steps=steps)
-    cm_key = contrastive_key(cm)
-    key = cache_key(config=cfg.to_dict(), train=dataclasses.asdict(tcfg),
-                    data=summary.fingerprints["train"], contrastive=cm_key,
-                    src=source_fingerprint(*DIFFUSION_TRAINING_SOURCES))
+    cm_recipe = (getattr(cm, "meta", None) or {}).get("recipe_key")
+    recipe = diffusion_recipe(prof, config, tcfg, retrieval, cm_recipe) if cm_recipe else None
+    default = config is None and steps is None and _is_named_profile(prof)
+    kind = "diffusion" if retrieval else "diffusion-only"
     embedder = contrastive_music_embedder(cm)
+
+    def fitted_config():
+        summary = contrastive_data_summary(prof, progress=progress)
+        return summary, diffusion_config(prof, cm, summary.window, config=config,
+                                         retrieval=retrieval)
+
+    def key():
+        summary, cfg = fitted_config()
+        return cache_key(config=cfg.to_dict(), train=dataclasses.asdict(tcfg),
+                         data=summary.fingerprints["train"], contrastive=contrastive_key(cm),
+                         src=source_fingerprint(*DIFFUSION_TRAINING_SOURCES))
 
     def fit():
         t0 = time.perf_counter()
+        _, cfg = fitted_config()
         cdata = contrastive_data(prof, progress=progress)
         # The training windows' embeddings and retrieval run at the training's own thread
         # count too, so the weights do not depend on the caller's (the key holds tcfg.threads).
@@ -338,8 +545,16 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
         m.meta = json.loads((folder / "config.json").read_text()).get("meta", {})
         return m
 
-    return cached_model("diffusion" if retrieval else "diffusion-only", name, key, fit, load,
-                        progress)
+    return cached_model(kind, name, key, fit, load, progress, recipe=recipe,
+                        shipped_name=f"{kind}-{name}" if default else None)
+
+
+def concat_fusion_config(profile=None):
+    """The profile's DiffusionConfig with a plain-concatenation fusion (``FusionConfig.layers =
+    0``: the condition tokens are concatenated, no pairwise attention); the ablation of
+    ``benchmarks/diffusion.py``, shipped as ``diffusion-concat-<profile>``."""
+    base = profiles.resolve(profile).diffusion
+    return dataclasses.replace(base, fusion=dataclasses.replace(base.fusion, layers=0))
 
 
 def course_world(profile=None):
@@ -395,28 +610,43 @@ class _CachedGraph:
             raise ModelError(f"{folder}: unreadable cached motion graph ({e})") from None
 
 
+def graph_recipe(prof, config=None, contrastive_recipe_key: str = "") -> dict:
+    """What decides the course motion graph, machine-independently: the world, the graph
+    settings, the contrastive model's recipe key and the source of ``GRAPH_BUILD_SOURCES`` and of
+    the data."""
+    return {"settings": {"world": _settings(prof.world), "graph": _settings(config or prof.graph)},
+            "sources": source_hashes(*GRAPH_BUILD_SOURCES, *DATA_SOURCES),
+            "upstream": {"contrastive": contrastive_recipe_key}}
+
+
 def course_graph(profile=None, *, contrastive_model=None, config=None,
                  progress: bool | None = None):
     """(graph, database fingerprint): the pruned motion graph of the course world's training
-    split (``pipeline.course_world``), clips embedded by the course contrastive model, built once
-    and cached (building it needs the whole synthetic world: seconds on every run otherwise).
-    The key covers the world, the graph config, the contrastive model and the source of
-    ``graph/`` and of the data."""
+    split (``pipeline.course_world``), clips embedded by the course contrastive model: the
+    shipped one when its recipe matches, else built once and cached (building it needs the whole
+    synthetic world: seconds on every run otherwise). The cache key covers the world, the graph
+    config, the contrastive model and the source of ``graph/`` and of the data."""
     from ..graph.stage1 import Embedder, build_graph
 
     prof = profiles.resolve(profile)
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
+    default = config is None and _is_named_profile(prof)
     config = config or prof.graph
-    cm_key = contrastive_key(cm)
-    key = cache_key(world=dataclasses.asdict(prof.world), graph=dataclasses.asdict(config),
-                    contrastive=cm_key, src=source_fingerprint(*GRAPH_BUILD_SOURCES, *DATA_SOURCES))
+    cm_recipe = (getattr(cm, "meta", None) or {}).get("recipe_key")
+    recipe = graph_recipe(prof, config, cm_recipe) if cm_recipe else None
+
+    def key():
+        return cache_key(world=dataclasses.asdict(prof.world), graph=dataclasses.asdict(config),
+                         contrastive=contrastive_key(cm),
+                         src=source_fingerprint(*GRAPH_BUILD_SOURCES, *DATA_SOURCES))
 
     def build():
         motions = graph_database(course_world(prof).split("train"))
         graph = build_graph(motions, Embedder.from_contrastive(cm), config=config)
         return _CachedGraph(graph, database_fingerprint(motions)), {"profile": prof.name}
 
-    entry = cached_model("graph", prof.name, key, build, _CachedGraph.load, progress)
+    entry = cached_model("graph", prof.name, key, build, _CachedGraph.load, progress,
+                         recipe=recipe, shipped_name=f"graph-{prof.name}" if default else None)
     return entry.graph, entry.fingerprint
 
 
@@ -431,3 +661,60 @@ def diffusion_config(profile, contrastive_model, window: int, *, config=None,
                                  emb_dim=cm.embed_dim,
                                  candidate_stride=cm.motion_encoder.downsample)
     return dataclasses.replace(base, window=window, fusion=fusion, retrieval=retrieval)
+
+
+# ------------------------------------------------------------------------------------------------
+# The shipped set: what `make course-models` makes and the staleness check reads
+# ------------------------------------------------------------------------------------------------
+
+
+def course_models(profile="tiny") -> dict:
+    """name -> a call that gets that course model (the models the notebooks, ``mrd demo`` and
+    the benchmarks load); ``make course-models`` calls each in an empty cache and ships what it
+    trained."""
+    prof = profiles.resolve(profile)
+    n = prof.name
+    return {f"contrastive-{n}": lambda: contrastive(prof),
+            f"graph-{n}": lambda: course_graph(prof),
+            f"diffusion-{n}": lambda: diffusion(prof),
+            f"diffusion-only-{n}": lambda: diffusion(prof, retrieval=False),
+            f"diffusion-concat-{n}": lambda: diffusion(prof, config=concat_fusion_config(prof))}
+
+
+def course_model_recipes(profile="tiny") -> dict:
+    """name -> the recipe this code would make each of ``course_models(profile)`` with (no
+    model is loaded or trained: the recipes chain through recipe keys, not weights)."""
+    prof = profiles.resolve(profile)
+    n = prof.name
+    cm_key = recipe_key(contrastive_recipe(prof))
+    return {f"contrastive-{n}": contrastive_recipe(prof),
+            f"graph-{n}": graph_recipe(prof, None, cm_key),
+            f"diffusion-{n}": diffusion_recipe(prof, None, None, True, cm_key),
+            f"diffusion-only-{n}": diffusion_recipe(prof, None, None, False, cm_key),
+            f"diffusion-concat-{n}": diffusion_recipe(prof, concat_fusion_config(prof), None,
+                                                      True, cm_key)}
+
+
+def shipped_problems(profile="tiny", folder: Path | None = None) -> list:
+    """One line per problem of the shipped models of ``profile``: a model missing, stale (its
+    recipe is not what this code and these settings make, and what changed), or a file that
+    does not match the manifest; [] when every shipped model is current and whole."""
+    root = Path(folder or SHIPPED_DIR)
+    try:
+        models = shipped_manifest(root).get("models", {})
+    except ModelError as e:
+        return [str(e)]
+    problems = []
+    for name, recipe in course_model_recipes(profile).items():
+        entry = models.get(name)
+        if entry is None:
+            problems.append(f"{name}: not shipped (run `{REMAKE_COMMAND}`)")
+            continue
+        if entry.get("key") != recipe_key(recipe):
+            problems.append(f"{name}: stale, made by other code or settings (changed: "
+                            f"{_stale_reason(entry, recipe)}); run `{REMAKE_COMMAND}`")
+        try:
+            verify_shipped(name, root)
+        except ModelError as e:
+            problems.append(f"{name}: {e}")
+    return problems
