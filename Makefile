@@ -22,6 +22,7 @@ test: $(STAMP)
 	  --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
 	$(MAKE) slides
 	$(MAKE) nbcheck-matplotlib
+	$(MAKE) nbcheck-kernels
 
 lint: $(STAMP)
 	$(BIN)/ruff check --no-cache .
@@ -101,6 +102,16 @@ nbcheck-matplotlib: $(STAMP)
 # their manifest (hashes, recipe, key, time). Then regenerate the notebooks and the benchmarks.
 course-models: $(STAMP)
 	$(BIN)/python tools/course_models.py
+
+# Strict nbval on the same stored outputs under other floating-point kernels than the machine's
+# own (OpenBLAS's, torch's, one OpenMP thread): the outputs must not depend on the CPU.
+# NB_KERNELS picks them; SandyBridge/default differ from what any AVX2 or AVX512 CPU picks itself.
+NB_KERNELS ?= OPENBLAS_CORETYPE=SandyBridge ATEN_CPU_CAPABILITY=default OMP_NUM_THREADS=1
+.PHONY: nbcheck-kernels
+nbcheck-kernels: $(STAMP)
+	$(BIN)/python tools/warm_cache.py
+	env $(NB_KERNELS) $(BIN)/python -m pytest -q --nbval notebooks \
+	  --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider
 
 stubs: $(STAMP)
 	$(BIN)/python -m mrdlib.data.synth --write-stubs data_stubs

@@ -1,8 +1,20 @@
-"""The ``machine`` entry every benchmark writes beside its figures."""
+"""The ``machine`` entry every benchmark writes beside its figures, and the process settings every
+benchmark runs under: imported before torch, it sets ``OMP_WAIT_POLICY=PASSIVE`` unless the user
+set it (OpenMP's default spin-wait burns minutes of CPU beside other load; the figures do not
+change).
+
+How closely figures reproduce on another machine: benchmarks that load the shipped course models
+(``mrdlib/course/models``) compute with the same weights everywhere, so their quality figures
+agree to about the digits they print (the kernels differ in the last bits); those that train
+(``contrastive``, ``stage2_training``) give other weights on another CPU and their figures move
+by their seed-to-seed spread; every time depends on the machine and its load.
+"""
 from __future__ import annotations
 
 import os
 import platform
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def machine_info() -> dict:
@@ -17,6 +29,16 @@ def machine_info() -> dict:
         pass
     import numpy
     info["numpy"] = numpy.__version__
+    try:
+        import threadpoolctl
+        info["blas_kernels"] = sorted({str(i.get("architecture")) for i in
+                                       threadpoolctl.threadpool_info()
+                                       if i.get("user_api") == "blas"})
+        import torch
+        info["torch_cpu_capability"] = torch.backends.cpu.get_cpu_capability()
+    except ImportError:
+        pass
+    info["omp_wait_policy"] = os.environ.get("OMP_WAIT_POLICY")
     return info
 
 

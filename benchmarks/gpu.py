@@ -33,6 +33,7 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")   # before torch loads OpenMP (_machine.py)
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(HERE))
 from _machine import machine_info, write_result  # noqa: E402

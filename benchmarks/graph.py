@@ -66,6 +66,7 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")   # before torch loads OpenMP (_machine.py)
 sys.path.insert(0, os.path.dirname(HERE))
 sys.path.insert(0, HERE)
 

@@ -40,9 +40,9 @@ def machine() -> dict:
     import numpy
     import threadpoolctl
     import torch
-    blas = [{"api": i.get("internal_api"), "architecture": i.get("architecture"),
+    blas = sorted([{"api": i.get("internal_api"), "architecture": i.get("architecture"),
              "version": i.get("version")} for i in threadpoolctl.threadpool_info()
-            if i.get("user_api") == "blas"]
+            if i.get("user_api") == "blas"], key=lambda b: str(b))
     cpu = platform.processor()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

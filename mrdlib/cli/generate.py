@@ -121,8 +121,9 @@ def _pipeline(model: str | None, profile: str | None, log, stage: int = 2):
     if model:
         log(f"loading the model folder {model}")
         return MotionRAGDiff.load(model, profile=profile)
-    log("preparing the course models (cached after the first run; the first takes minutes)")
-    # stage 1 never uses the diffusion model: it is not loaded (nor trained on a first run)
+    log("loading the course models (the tiny ones ship with mrdlib; another profile trains "
+        "into the cache on its first run, minutes)")
+    # stage 1 never uses the diffusion model: it is not loaded
     return MotionRAGDiff.fit(profile=profile, lazy_diffusion=stage == 1)
 
 

@@ -17,6 +17,7 @@ features enter stage 2 only (``mrdlib.data.features``).
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from ..errors import DataError
 from .args import add_dataset_options, check_out_folder, non_negative_int, positive_int
@@ -82,7 +83,12 @@ def cmd_train_contrastive(args) -> int:
                                 f"synthetic world takes no {opt.replace('_', ' ')})")
         model = zoo.contrastive(prof, config=config, progress=progress)
         test = zoo.contrastive_data(prof, config).test
-        where = "the course cache " + str(zoo.cache_dir())
+        got = zoo.OBTAINED[-1] if zoo.OBTAINED else {}
+        if got.get("folder") is not None and Path(got["folder"]).parent == zoo.SHIPPED_DIR:
+            where = (f"{got['folder']}: the shipped course model, not trained (set "
+                     f"{zoo.COURSE_MODELS_ENV}=train to train it into {zoo.cache_dir()})")
+        else:
+            where = "the course cache " + str(zoo.cache_dir())
     else:
         from ..data.layouts import open_dataset
         ds = open_dataset(args.data, args.dataset)

@@ -173,7 +173,8 @@ def demo(out: str, *, music=None, profile=None, seed: int = 0, eval_songs: int |
     check_output_folder(out, "demo")                          # and so does a folder of others'
     log("mrd demo: MotionRAG-Diff on the embedded synthetic world "
         "(stage 1: contrastive retrieval on a pruned motion graph; stage 2: diffusion refinement)")
-    log("preparing the course models (cached after the first run; the first takes minutes)")
+    log("loading the course models (the tiny ones ship with mrdlib; another profile trains "
+        "into the cache on its first run, minutes)")
     pipe = MotionRAGDiff.fit(profile=profile)
     log(f"models ready ({time.perf_counter() - t_start:.0f} s): graph of {len(pipe.graph)} clips, "
         f"profile {pipe.profile.name}")

@@ -8,8 +8,8 @@ joint-angle smoothing) + stage 2 (diffusion refinement with multi-condition pair
       -> refine(motion_mg, music, candidates)                             mrdlib.diffusion
       -> motion_diff
 
-``fit`` gathers the three artefacts (the course models come from ``mrdlib.zoo``: cached, or
-trained deterministically; the graph is built from the training split of the database), ``save``
+``fit`` gathers the three artefacts (the course models come from ``mrdlib.course.zoo``: shipped
+with mrdlib, or cached; the graph is built from the training split of the database), ``save``
 writes them to one folder with a manifest (versions, profile, data fingerprint, checksums), ``load``
 verifies the manifest before reading anything.
 """

@@ -187,9 +187,12 @@ for tau in (1.0, 0.3, 0.07, 0.01):
 # %% [markdown]
 # ## 5. Training
 #
-# `zoo.contrastive()` returns the course model: trained deterministically (fixed seed, a seeded
-# generator for the shuffling, one CPU thread) the first time, then loaded from the cache in
-# seconds. Training uses AdamW and runs through `accelerate`, so the same loop trains the paper
+# `zoo.contrastive()` returns the course model, which ships with mrdlib
+# (`mrdlib/course/models/`): it was trained once by `make course-models` (fixed seed, a seeded
+# generator for the shuffling, a fixed thread count), and is loaded here, not trained. The same
+# recipe trained on another CPU gives other weights, because the floating-point kernels differ in
+# their last bits and training amplifies that; the history printed below is the shipped model's.
+# Training uses AdamW and runs through `accelerate`, so the same loop trains the paper
 # size on several GPUs (`mrd train contrastive --profile paper --data DIR`). Two dancers of one
 # song share the music; their windows are not used as each other's negatives.
 

@@ -31,8 +31,7 @@
 # ## Prerequisites
 #
 # - Notebooks 02 (contrastive model) and 06 (stage 1, `motion_mg`).
-# - About 60 minutes; about 90 s of CPU when the course models are cached (the tiny diffusion
-#   model trains in one to two minutes when they are not).
+# - About 60 minutes; about 90 s of CPU (the course models ship with mrdlib: nothing trains).
 
 # %% [markdown]
 # ## Setup
@@ -78,8 +77,9 @@ FPS = 30
 # ## 1. The course models and the two ways stage 2 runs
 #
 # The contrastive model of notebook 02 provides two frozen parts: the motion encoder that turns
-# each retrieved candidate into tokens, and the music embedding. The diffusion model is loaded
-# from the cache, or trained deterministically on the synthetic world's training windows.
+# each retrieved candidate into tokens, and the music embedding. The diffusion model ships with
+# mrdlib (`mrdlib/course/models/`, trained once on the synthetic world's training windows by
+# `make course-models`) and is loaded, not trained.
 #
 # Stage 2 runs in one of two settings, both plain keyword sets for `refine`:
 #

@@ -30,8 +30,8 @@
 # ## Prerequisites
 #
 # - Notebook 00 (skeleton and FK) and 01 (the data, music beats); notebook 07 (stage 2) for
-#   sections 8-9. The course models come from the zoo cache (`tools/warm_cache.py`).
-# - About 45 minutes; about a minute of CPU once the course models are cached.
+#   sections 8-9. The course models ship with mrdlib (`mrdlib/course/models/`).
+# - About 45 minutes; about a minute of CPU.
 
 # %% [markdown]
 # ## Setup

@@ -28,9 +28,8 @@
 # ## Prerequisites
 #
 # - Notebooks 06 (stage 1), 07 (stage 2) and 08 (the metrics); 00 for the skeleton.
-# - About 30 minutes; about 30 s of CPU once the course models are cached (`mrd demo` or
-#   notebooks 02 and 07 cache them; on a fresh machine the first cell below trains them, which
-#   takes a few minutes).
+# - About 30 minutes; about 30 s of CPU (the course models ship with mrdlib: nothing trains,
+#   on a fresh machine too).
 
 # %% [markdown]
 # ## Setup
@@ -66,8 +65,8 @@ FPS = 30
 # `MotionRAGDiff.fit()` gathers the three artefacts of the paper's Fig. 2: the contrastive
 # music-motion model (Sec. 3.1), the pruned motion graph built from the training dances of the
 # course's synthetic world, every clip embedded by the motion encoder (Sec. 3.2), and the
-# diffusion model (Sec. 3.3). The two models come from the zoo cache (trained deterministically
-# when missing); the graph is built here, in a few seconds. `save(folder)` / `load(folder)` keep
+# diffusion model (Sec. 3.3). The models and the graph ship with mrdlib
+# (`mrdlib/course/models/`) and are loaded, not trained. `save(folder)` / `load(folder)` keep
 # all three in one folder with a manifest of versions and checksums.
 #
 # How stage 2 runs at inference is part of the profile too (`pipe.profile.refine`); the cell

@@ -35,7 +35,7 @@
 # - Notebook 01 (music features and beats), 06 (stage 1), 07 (stage 2), 08 (BAS, PFC).
 # - The `fluidsynth` program and a General MIDI soundfont (`make system-deps`, or
 #   `apt-get install fluidsynth timgm6mb-soundfont`); `python tools/warm_cache.py` renders the
-#   songs and trains the course models once, so no cell below trains anything.
+#   songs once and checks the shipped course models, so no cell below trains anything.
 # - About 30 minutes; under a minute and a half of CPU once the cache is warm.
 
 # %% [markdown]
