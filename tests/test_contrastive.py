@@ -330,6 +330,7 @@ def test_training_learns_the_toy_pairing_and_is_deterministic():
     h = r1.history
     assert h["epoch"] == list(range(1, 17)) and h["loss"][-1] < h["loss"][0]
     assert all(0.01 <= t <= 1.0 for t in h["temperature"])
+    assert h["temperature"][-1] < h["temperature"][0] - 1e-3         # learnt: it sharpens
     learned = retrieval_metrics(similarity_matrix(test, None, r1.model)).recall_at_1
     assert learned > 3 * (1 / len(test))                          # far above chance
     assert learned == h["val_recall_at_1"][-1]

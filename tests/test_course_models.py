@@ -173,6 +173,14 @@ def test_a_variant_of_the_profile_is_not_served_the_shipped_model(monkeypatch, t
     cm = zoo.contrastive("tiny")
     with pytest.raises(AssertionError, match="contrastive_data_summary was called"):
         zoo.diffusion("tiny", steps=7, contrastive_model=cm)
+    wider = dataclasses.replace(zoo.concat_fusion_config("tiny"), cond_drop=0.5)
+    with pytest.raises(AssertionError, match="contrastive_data_summary was called"):
+        zoo.diffusion("tiny", config=wider, contrastive_model=cm)
+    with pytest.raises(AssertionError, match="build_graph was called"):
+        zoo.course_graph(variant, contrastive_model=cm)
+    stricter = dataclasses.replace(profiles.Profile.tiny().graph, count_rule="joint")
+    with pytest.raises(AssertionError, match="build_graph was called"):
+        zoo.course_graph("tiny", contrastive_model=cm, config=stricter)
 
 
 def test_source_hashes_ignore_line_endings(tmp_path, monkeypatch):
@@ -227,3 +235,15 @@ def test_remake_writes_what_the_check_accepts(tmp_path, monkeypatch):
                             shipped_name="toy-tiny").v == 3             # served from the copy
     (tmp_path / "models" / "toy-tiny" / "w.txt").write_text("4")
     assert tool.main(["--check"]) == 1
+
+
+def test_a_truncated_cached_graph_is_a_model_error_so_the_cache_rebuilds_it(tmp_path):
+    """cached_model retrains an entry whose load raises ModelError; a truncated graph.npz raised
+    zipfile.BadZipFile before, on every later run."""
+    entry = tmp_path / "graph-tiny-0123"
+    shutil.copytree(zoo.SHIPPED_DIR / "graph-tiny", entry)
+    assert zoo._CachedGraph.load(entry).graph is not None
+    npz = entry / "graph.npz"
+    npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 3])
+    with pytest.raises(ModelError, match=r"graph-tiny-0123: unreadable cached motion graph"):
+        zoo._CachedGraph.load(entry)

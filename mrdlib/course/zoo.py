@@ -30,6 +30,7 @@ import json
 import os
 import shutil
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -606,7 +607,8 @@ class _CachedGraph:
         try:
             fingerprint = json.loads((Path(folder) / "database.json").read_text())["fingerprint"]
             return cls(MotionGraph.load(Path(folder) / "graph"), fingerprint)
-        except (OSError, ValueError, KeyError, TypeError) as e:   # DataError is a ValueError
+        except (OSError, ValueError, KeyError, TypeError, EOFError,
+                zipfile.BadZipFile) as e:                  # DataError is a ValueError
             raise ModelError(f"{folder}: unreadable cached motion graph ({e})") from None
 
 
