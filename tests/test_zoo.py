@@ -133,6 +133,7 @@ def test_training_source_lists_name_real_files_and_classify_every_diffusion_modu
     for rel in zoo.DIFFUSION_TRAINING_SOURCES + zoo.GRAPH_BUILD_SOURCES:
         assert (pkg / rel).is_file(), rel
     inference_only = {"diffusion/__init__.py", "diffusion/refine.py", "diffusion/contact.py",
+                      "diffusion/diagnostics.py",
                       "diffusion/longform.py", "graph/__init__.py", "graph/search.py",
                       "graph/smoothing.py", "graph/stage1.py", "graph/retiming.py"}
     for folder, keyed in (("diffusion", zoo.DIFFUSION_TRAINING_SOURCES),

@@ -487,13 +487,14 @@ def diffusion_recipe(prof, config=None, train_config=None, retrieval: bool = Tru
 
 
 def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None, config=None,
-              progress: bool | None = None, contrastive_model=None):
+              progress: bool | None = None, contrastive_model=None, seed: int | None = None):
     """The course's stage-2 DiffusionModel for ``profile`` (EMA weights, eval mode, contrastive
     encoders attached): the shipped one when its recipe matches, else cached or trained
     deterministically on the contrastive model's training windows (``contrastive_data``), with
     candidates retrieved by the course contrastive model from other songs. ``retrieval=False``:
     the diffusion-only baseline, same model and training budget with the candidates always
-    dropped. ``steps`` overrides the profile's training steps. ``model.meta`` holds the training
+    dropped. ``steps`` / ``seed`` override the profile's training steps / seed (the benchmarks'
+    other seeds train into the cache). ``model.meta`` holds the training
     history and timing. The cache key covers the configs, the data, the contrastive model and
     ``DIFFUSION_TRAINING_SOURCES``."""
     import time
@@ -506,11 +507,14 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     prof = profiles.resolve(profile)
     name = prof.name
     cm = contrastive_model if contrastive_model is not None else contrastive(prof)
-    tcfg = prof.diffusion_train if steps is None else dataclasses.replace(prof.diffusion_train,
-                                                                          steps=steps)
+    tcfg = prof.diffusion_train
+    if steps is not None:
+        tcfg = dataclasses.replace(tcfg, steps=steps)
+    if seed is not None:
+        tcfg = dataclasses.replace(tcfg, seed=int(seed))
     cm_recipe = (getattr(cm, "meta", None) or {}).get("recipe_key")
     recipe = diffusion_recipe(prof, config, tcfg, retrieval, cm_recipe) if cm_recipe else None
-    default = config is None and steps is None and _is_named_profile(prof)
+    default = config is None and steps is None and seed is None and _is_named_profile(prof)
     kind = "diffusion" if retrieval else "diffusion-only"
     embedder = contrastive_music_embedder(cm)
 

@@ -2,8 +2,13 @@
 
 For every training window (motion, music, beats) the top-k *other* dances are retrieved with the
 contrastive model (music embedding of the window against the motion embeddings of all windows),
-excluding every window of the same song (its own sequence and the other dancers on the same
-music), so the model cannot learn to copy the answer. Candidates are stored as frozen-encoder
+excluding every window of the same song (``CANDIDATE_EXCLUSION = "song"``: its own sequence and
+the other dancers on the same music), so the model cannot learn to copy the answer, and its
+candidates are, as at test time, dances to other music. ``exclude="dance"`` keeps the other
+dancers of the same music retrievable (as AIST++, with several dancers per piece of music,
+allows); measured on the course world, it does not make the candidates more informative
+(``benchmarks/diffusion.py``, ``informativeness``): another dancer's dance to the same music is
+further from the target than the mean pose is. Candidates are stored as frozen-encoder
 tokens: the encoder never trains, so encoding once is the same as encoding per step, and much
 cheaper.
 """
@@ -55,11 +60,22 @@ def encode_in_batches(encoder, motion: np.ndarray, batch: int = 256) -> torch.Te
     return torch.cat([encoder.encode_tokens(x[i:i + batch]) for i in range(0, len(x), batch)])
 
 
+#: Which windows a training window may not retrieve as a candidate: those of its whole ``"song"``
+#: (every dancer on the same music), or of its own ``"dance"`` (sequence) only.
+CANDIDATE_EXCLUSION = "song"
+EXCLUSIONS = ("song", "dance")
+
+
 def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNormalizer | None = None,
-                  retrieval: bool = True):
+                  retrieval: bool = True, exclude: str = CANDIDATE_EXCLUSION, bank=None):
     """WindowSet (``mrdlib.data.windows``) -> (TrainingData, normalizer, music_mean, music_std).
 
-    ``retrieval=False`` (the diffusion-only baseline) skips the candidates."""
+    ``retrieval=False`` (the diffusion-only baseline) skips the candidates. ``exclude``: the
+    windows a query may not retrieve (``EXCLUSIONS``): its own dance, or its whole song.
+    ``bank``: another WindowSet to retrieve the candidates from instead (held-out windows with
+    candidates from the training windows, as stage 1 finds them at test time; no exclusion)."""
+    if exclude not in EXCLUSIONS:
+        raise DataError(f"exclude: expected one of {EXCLUSIONS}, found {exclude!r}")
     if len(windows) <= k:
         raise DataError(f"training_data: need more than k={k} windows to retrieve from, "
                         f"found {len(windows)}")
@@ -70,13 +86,17 @@ def training_data(windows, contrastive_model, k: int, *, normalizer: MotionNorma
     cands = None
     if retrieval:
         from ..contrastive import embed_motion, retrieve
-        bank = embed_motion(contrastive_model, motion)
-        song = np.asarray(windows.music_id)
-        idx, _ = retrieve(emb, bank, k, exclude=(song, song))       # (N, K), own song excluded
+        source = motion if bank is None else np.asarray(bank.motion, np.float32)
+        bank_emb = embed_motion(contrastive_model, source)
+        if bank is None:
+            group = np.asarray(windows.seq if exclude == "dance" else windows.music_id)
+            idx, _ = retrieve(emb, bank_emb, k, exclude=(group, group))  # (N, K), own excluded
+        else:
+            idx, _ = retrieve(emb, bank_emb, k)
         if (idx < 0).any():
-            raise DataError("training_data: some windows have fewer than k candidates from "
-                            "other songs")
-        enc = encode_in_batches(contrastive_model.motion_encoder, motion)   # (N, W/4, C)
+            raise DataError(f"training_data: some windows have fewer than k={k} candidates "
+                            f"outside their own {exclude}")
+        enc = encode_in_batches(contrastive_model.motion_encoder, source)   # (M, W/4, C)
         cands = enc[torch.as_tensor(idx)]                                     # (N, K, W/4, C)
     flat = music.reshape(-1, music.shape[-1])
     data = TrainingData(torch.as_tensor(normalizer.transform(motion)).float(),

@@ -707,6 +707,64 @@ style.legend_below(axes[2], ncol=2)
 plt.show()
 
 # %% [markdown]
+# ### Do the retrieved candidates tell the model anything?
+#
+# A condition moving the output shows only that the network reads it. Whether it *informs* is a
+# different question: does the model reconstruct a held-out dance better with it? We take the
+# validation songs' windows (both dancers of every song; no model trained on them), give each the
+# candidates stage 1 would find for it (the top $K$ training windows for its music), noise it to
+# step $t$ by Eq. (4) and compare the model's $\hat x_0$ with the truth (mean squared error in
+# the normalised space of $L_\text{simple}$), under four settings sharing every $x_t$:
+# the window's own conditions; its candidates replaced by their learned null; another song's
+# candidates; another song's four conditions (`mrdlib.diffusion.diagnostics`).
+
+# %%
+from mrdlib.data.windows import paired_windows
+from mrdlib.diffusion.data import training_data
+from mrdlib.diffusion.diagnostics import CANDIDATE_SETTINGS, reconstruction_errors
+
+val_windows = paired_windows(zoo.course_world(profile).split("val"),
+                             profile.contrastive.window_s, profile.contrastive.window_s)
+val_data, *_ = training_data(val_windows, cm, model.cfg.fusion.n_candidates,
+                             normalizer=model.normalizer,
+                             bank=zoo.contrastive_data(profile).train)
+LEVELS = [3, 10, 30, 100, 300, 700, 999]
+recon = reconstruction_errors(model, val_data, LEVELS, song=np.asarray(val_windows.music_id))
+print(f"{len(val_data)} held-out windows; mean squared error of x0_hat (normalised space)")
+print("    t |" + "".join(f"{name:>15s}" for name in CANDIDATE_SETTINGS))
+for j, t in enumerate(LEVELS):
+    print(f"{t:5d} |" + "".join(f"{recon[name][j]:15.4f}" for name in CANDIDATE_SETTINGS))
+rel = {name: [100 * (recon[name][j] / recon["matched"][j] - 1) for j in range(len(LEVELS))]
+       for name in CANDIDATE_SETTINGS[1:]}
+print("largest gain from the window's own candidates over none: "
+      f"{max(rel['none']):.1f}% of the error; over another song's: {max(rel['mismatched']):.1f}%;"
+      f" own four conditions over another song's: {min(rel['mismatched_all']):.0f}% or more")
+
+# %%
+with style.style():
+    fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
+    for name, marker in zip(CANDIDATE_SETTINGS, "osD^"):
+        ax.plot(LEVELS, recon[name], marker=marker, label=name.replace("_", " "))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("noise level t (of T = 1000)")
+    ax.set_ylabel("reconstruction error of x0 (MSE)")
+    ax.set_title("held-out windows: which conditions inform the model")
+    style.legend_below(ax, ncol=4)
+    plt.show()
+
+# %% [markdown]
+# Read the printed table, not the picture alone. The music, the beats and the music embedding
+# inform: another song's four conditions raise the error at every noise level. The candidates do
+# not: removing them changes the error by a fraction of a percent, and another song's candidates
+# only cost something once the motion is mostly noise. The reason lies in the synthetic world:
+# even the best candidate there, another dancer's dance to the *same* music, is further from the
+# target than the mean pose is (`benchmarks/diffusion.py` measures both, `informativeness`), so
+# there is nothing in a candidate's pose for the model to take. The paper's premise is that
+# retrieved dances carry such information on real data; in this world they carry timing, and the
+# music already gives that.
+
+# %% [markdown]
 # ## 10. The course next to the paper's sizes
 #
 # The `paper` profile holds the published sizes (for real AIST++/FineDance on a GPU); the course

@@ -581,100 +581,82 @@ display(Markdown("Live, course setting (taking a condition away and the metric g
                  + "\n".join(ablation_verdict(live.value, CONDITIONS))))
 
 # %% [markdown]
-# ### The benchmark: 32 held-out songs, both settings
+# ### The benchmark: 32 held-out songs, three training seeds, and the noise band
 #
-# Sixteen songs give noisy numbers. The benchmark repeats the ablation on 32 held-out songs, at
-# the course setting and from noise (the paper's setting), and adds one row that *is* retrained:
-# **concat fusion**, a model whose condition tokens are concatenated with no pairwise attention
-# (`FusionConfig.layers = 0`), trained with the same recipe and budget. It was measured by
-# `python benchmarks/diffusion.py`, which writes `benchmarks/results/diffusion.json`; this cell
-# only reads the file (re-run the benchmark to refresh it, then rebuild the notebook).
+# Sixteen songs and one trained model give noisy numbers, and a difference is only an effect if
+# it is larger than that noise. `python benchmarks/diffusion.py` scores 32 held-out songs and
+# trains every trained row with three seeds (the shipped models are seed 0). It measures the
+# noise band of a FID_k difference between two rows by a **per-song swap test**: for each song
+# the two rows' dances are swapped with probability one half, and the difference of the two
+# FID_k is recorded; repeated, that is how large the difference is when nothing differs. A
+# difference inside the band (its 95% quantile) is a tie. The rows include what stage 2 must
+# beat to earn its place: stage 1 with the same IK foot clean-up (`stage1_ik`), and stage 2 with
+# its network's output set to zero (`wiener_ik`: the linear denoiser inside the model and the
+# IK). It writes `benchmarks/results/diffusion.json`; this cell only reads the file.
 
 # %%
 with open(os.path.join("..", "benchmarks", "results", "diffusion.json")) as fh:
     bench = json.load(fh)
-KEYS = {"FID_k": "fid_k", "FID_g": "fid_g", "Div_k": "div_k", "Div_g": "div_g", "BAS": "bas",
-        "PFC": "pfc"}
-SETTINGS = {"course": "course setting (SDEdit)", "from_noise": "from noise (paper's setting)"}
-ROW_NAMES = {"full": "full", "concat_fusion": "concat fusion",
-             **{f"no_{c}": f"no {c}" for c in CONDITIONS}}
+band = bench["fid_k_band"]
+ROWS = ["ground_truth", "stage1", "stage1_ik", "wiener_ik", "stage2", "stage2_mismatched",
+        *[f"stage2_no_{c}" for c in CONDITIONS], "concat_fusion", "stage2_from_noise",
+        "stage2_from_noise_no_candidates", "diffusion_only"]
+print(f"{bench['n_test_songs']} held-out songs; FID_k noise band (95%, per-song swap test): "
+      f"+-{band:.1f}")
+print(f"{'row':32s} {'FID_k':>7s} {'seeds':>20s} {'FID_g':>9s} {'BAS':>6s} {'PFC':>7s} "
+      f"{'to stage 1':>11s}")
+for name in ROWS:
+    r = bench["rows"][name]
+    seeds = " ".join(f"{v:.1f}" for v in r["fid_k_seeds"]) if len(r["fid_k_seeds"]) > 1 else ""
+    print(f"{name:32s} {r['fid_k']:7.1f} {seeds:>20s} {r['fid_g']:9.2f} {r['bas']:6.3f} "
+          f"{r['pfc']:7.4f} {r['change_mm']:8.1f} mm")
 
-
-def bench_table(setting):
-    """The benchmark's ablation rows of one setting as an EvaluationTable (change in mm)."""
-    rows_ = {ROW_NAMES.get(r, r): {**{col: m[k] for col, k in KEYS.items()},
-                                   CHANGE: 1000 * m["change_m"]}
-             for r, m in bench["ablation"][setting].items()}
-    return metrics.EvaluationTable(rows_, columns=metrics.COLUMNS + (CHANGE,), caption=(
-        f"benchmarks/diffusion.py, {bench['n_test_songs']} held-out songs, {SETTINGS[setting]}: "
-        f"{bench[setting + '_setting']}."))
-
-
-bench_tables = {s: bench_table(s) for s in SETTINGS}
-for t_ in bench_tables.values():
-    print(t_.to_markdown(), end="\n\n")
 
 # %%
-ROW_COLOURS = dict(zip(["no music", "no beats", "no candidates", "no music_emb", "concat fusion"],
-                       style.CYCLE))
-PANELS = [("FID_k", "FID_k vs full (%, + = worse)"), ("BAS", "BAS vs full (%, + = worse)"),
-          ("PFC", "PFC vs full (%, + = worse)"), (CHANGE, "distance to full (mm)")]
+def against(a, b):
+    """Row ``a`` against row ``b`` on FID_k, read with the band: 'better', 'worse' or 'tied'."""
+    d = bench["rows"][a]["fid_k"] - bench["rows"][b]["fid_k"]
+    return "tied" if abs(d) <= band else ("better" if d < 0 else "worse")
+
+
+COMPARE = [("stage2", "stage1_ik", "the course stage 2 against stage 1 with the IK clean-up"),
+           ("stage2", "wiener_ik", "the network against its linear denoiser alone (+ IK)"),
+           ("stage2", "stage2_mismatched", "own conditions against another song's"),
+           *[("stage2", f"stage2_no_{c}", f"with {c} against without") for c in CONDITIONS],
+           ("stage2", "concat_fusion", "pairwise fusion against plain concatenation"),
+           ("stage2_from_noise", "stage2_from_noise_no_candidates",
+            "from noise, with candidates against without"),
+           ("stage2_from_noise", "diffusion_only",
+            "from noise, retrieval-conditioned against the diffusion-only model")]
+lines = [f"- {text}: FID_k {bench['rows'][a]['fid_k']:.1f} against "
+         f"{bench['rows'][b]['fid_k']:.1f}, **{against(a, b)}**" for a, b, text in COMPARE]
+display(Markdown(f"FID_k read with the band (+-{band:.1f}):\n\n" + "\n".join(lines)))
+
+# %%
 with style.style():
-    fig, axes = plt.subplots(2, 4, figsize=(14, 7.2), layout="constrained")
-    for r_, (setting, tab) in enumerate(bench_tables.items()):
-        for ax, (col, ylabel) in zip(axes[r_], PANELS):
-            names = list(ROW_COLOURS)
-            if col == CHANGE:
-                vals = [tab.value(n, col) for n in names]
-            else:          # signed so that a positive bar = worse without the condition
-                full = tab.value("full", col)
-                vals = [-SENSE[col] * 100 * (tab.value(n, col) - full) / abs(full) for n in names]
-            if col != CHANGE:
-                ax.axhspan(-1, 1, color="0.88", zorder=0)          # under 1 %: counted as tied
-            ax.bar(np.arange(len(names)), vals, color=[ROW_COLOURS[n] for n in names])
-            ax.axhline(0, color="k", lw=1.5)
-            ax.set_xticks([])
-            ax.set_ylabel(ylabel)
-            where = SETTINGS[setting].split(" (")[0]
-            ax.set_title(f"{col if col != CHANGE else 'distance'}: {where}")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in ROW_COLOURS.values()]
-    handles += [plt.Line2D([], [], color="k", lw=1.5), plt.Rectangle((0, 0), 1, 1, color="0.88")]
-    fig.legend(handles, list(ROW_COLOURS) + ["full (the reference, 0)", "within 1 % (tied)"],
-               loc="outside lower center", ncol=4, frameon=False, handlelength=1.5,
-               columnspacing=1.2)
-    fig.suptitle("Condition ablation against the full model (32 songs). Metric panels: "
-                 "% change, positive = worse than full")
+    fig, ax = plt.subplots(figsize=(13, 5.2), layout="constrained")
+    ref = bench["rows"]["stage1_ik"]["fid_k"]
+    ax.axhspan(ref - band, ref + band, color="0.88", zorder=0,
+               label="stage1_ik +- the noise band")
+    for i, name in enumerate(ROWS[1:]):
+        r = bench["rows"][name]
+        ax.scatter(np.full(len(r["fid_k_seeds"]), i), r["fid_k_seeds"], color="0.35", s=22,
+                   zorder=3)
+        ax.bar(i, r["fid_k"], color=style.CYCLE[i % len(style.CYCLE)], alpha=0.75)
+    ax.set_xticks(range(len(ROWS) - 1), [n.replace("stage2_", "s2 ").replace("_", " ")
+                                          for n in ROWS[1:]], rotation=35, ha="right")
+    ax.set_yscale("log")
+    ax.set_ylabel("FID_k (bars: mean over seeds; dots: each seed)")
+    ax.set_title("benchmarks/diffusion.py: 32 held-out songs")
+    ax.legend(loc="upper left")
     plt.show()
 
-
-# %%
-def retrieval_line():
-    """Stage 2 from noise against the diffusion-only baseline (both from noise, same budget)."""
-    b = bench
-    return ("- From noise, with retrieval against without (the diffusion-only baseline, same "
-            "recipe and budget): " + ", ".join(
-                f"{col} {b[f'{k}_stage2_from_noise']:.{DIGITS[col]}f} against "
-                f"{b[f'{k}_diffusion_only']:.{DIGITS[col]}f} "
-                f"({verdict(col, b[f'{k}_stage2_from_noise'], b[f'{k}_diffusion_only'])})"
-                for col, k in (("FID_k", "fid_k"), ("BAS", "bas"), ("PFC", "pfc"))) + ".")
-
-
-parts = []
-for setting, tab in bench_tables.items():
-    concat = [verdict(col, tab.value("full", col), tab.value("concat fusion", col))
-              for col in ("FID_k", "BAS", "PFC")]
-    title = SETTINGS[setting][0].upper() + SETTINGS[setting][1:]
-    parts += [f"**{title}** (benchmark, {bench['n_test_songs']} songs):",
-              "", *ablation_verdict(tab.value, CONDITIONS),
-              f"- Pairwise fusion against plain concatenation: the full model is better on "
-              f"{concat.count('better')}, worse on {concat.count('worse')} and tied on "
-              f"{concat.count('tied')} of FID_k, BAS and PFC.", ""]
-stage1_line = ("- Stage 1 against stage 2 from noise (benchmark): " + ", ".join(
-    f"{col} {bench[f'{k}_stage1']:.{DIGITS[col]}f} against "
-    f"{bench[f'{k}_stage2_from_noise']:.{DIGITS[col]}f} "
-    f"(stage 1 is {verdict(col, bench[f'{k}_stage1'], bench[f'{k}_stage2_from_noise'])})"
-    for col, k in (("FID_k", "fid_k"), ("BAS", "bas"), ("PFC", "pfc"))) + ".")
-display(Markdown("\n".join(parts + [retrieval_line(), stage1_line])))
+# %% [markdown]
+# Read the lines above, not the bars alone: a bar outside the grey band is not yet an effect;
+# the printed verdict is. Most differences among the course rows are ties: stage 2's network
+# has not been shown to do anything the linear denoiser and the IK do not. Notebook 07
+# (section 9) shows why the candidates cannot help in this world: on held-out windows, removing
+# them leaves the reconstruction error where it was.
 
 # %% [markdown]
 # <div style="border: 2px solid #1b6ca8; border-radius: 6px; padding: 0.6em 1em;">
@@ -695,10 +677,11 @@ display(Markdown("\n".join(parts + [retrieval_line(), stage1_line])))
 #   for the minutes-trained tiny model (`docs/STAGE2.md`). *Measured:* the last line of section 9
 #   compares stage 1 with stage 2 from noise.
 # - **The ablation.** *Paper:* compares separately trained variants. *Here:* each condition is
-#   nulled at inference in the one trained model (`nulled=(...)`); only the plain-concatenation row
-#   is a retrained model. *Why:* one training run per variant does not fit the course's time.
-#   *Measured:* section 9 prints the ablation; it measures how much the model relies on a
-#   condition, not what a model trained without it would learn.
+#   nulled at inference in the one trained model (`nulled=(...)`), three training seeds each;
+#   only the plain-concatenation row is a retrained model. *Why:* one training run per variant
+#   does not fit the course's time. *Measured:* section 9 prints the ablation with its noise
+#   band; it measures how much the model relies on a condition, not what a model trained
+#   without it would learn.
 # - **Protocol quirks.** *Paper:* reports numbers computed with the public code. *Here:* the same
 #   quirks by default (section 7); a corrected protocol for teaching only. *Why:* so that our
 #   numbers mean what the papers' numbers mean. *Measured:* section 7 prints both protocols on the
