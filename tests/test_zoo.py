@@ -24,6 +24,18 @@ def test_cache_dir_follows_mrd_cache(cache, monkeypatch):
     assert zoo.cache_dir() == cache / "home" / ".cache" / "mrdlib"
 
 
+def test_a_cache_variable_naming_a_file_is_a_one_line_model_error(tmp_path, monkeypatch):
+    f = tmp_path / "passwd"
+    f.write_text("root:x:0:0")
+    monkeypatch.setenv("MRD_CACHE", str(f))
+    with pytest.raises(ModelError, match=r"MRD_CACHE=.*passwd: expected a folder for mrdlib's "
+                                         r"cache of models and data, found a file"):
+        zoo.cache_dir()
+    monkeypatch.setenv("MRD_CACHE", str(f / "below"))
+    with pytest.raises(ModelError, match=r"passwd/below: expected a folder .*could not make it"):
+        zoo.cache_dir()
+
+
 def test_cache_key_is_stable_and_sensitive():
     a = zoo.cache_key(config={"x": 1, "y": [1, 2]}, data="abc")
     assert a == zoo.cache_key(data="abc", config={"y": [1, 2], "x": 1})

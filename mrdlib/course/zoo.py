@@ -45,9 +45,19 @@ from ..progress import announce
 
 
 def cache_dir() -> Path:
-    """``$MRD_CACHE`` or ``~/.cache/mrdlib`` (created on first use)."""
-    root = Path(os.environ.get("MRD_CACHE") or Path.home() / ".cache" / "mrdlib")
-    root.mkdir(parents=True, exist_ok=True)
+    """``$MRD_CACHE`` or ``~/.cache/mrdlib`` (created on first use); ``ModelError`` naming the
+    variable when it is a file or cannot be made."""
+    named = os.environ.get("MRD_CACHE")
+    root = Path(named or Path.home() / ".cache" / "mrdlib")
+    what = f"MRD_CACHE={named}" if named else str(root)
+    if root.exists() and not root.is_dir():
+        raise ModelError(f"{what}: expected a folder for mrdlib's cache of models and data, "
+                         f"found a file")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ModelError(f"{what}: expected a folder for mrdlib's cache of models and data, "
+                         f"could not make it ({e.strerror})") from None
     return root
 
 
