@@ -10,14 +10,19 @@ import tempfile
 
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None):
-    """Yield a temporary path next to ``path``; on success rename it onto ``path``, on error
-    delete it (nothing half-written is ever left at ``path``)."""
+    """Yield a temporary path next to ``path``, ``.NAME.tmp-XXXXXXXX<suffix>``; on success rename
+    it onto ``path``, on error delete it (nothing half-written is ever left at ``path``).
+
+    The temporary file is locked (``flock``) while it is written; the ones a killed run left for
+    the same ``path`` (recognised by their name, and not locked by a live run) are removed first
+    (``clean_stale``)."""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     suffix = suffix if suffix is not None else os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    os.close(fd)
+    clean_stale(path, suffix=suffix)
+    fd, tmp = tempfile.mkstemp(prefix=f".{_stale_name(path)}.tmp-", suffix=suffix, dir=folder)
+    _flock(fd)
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())   # mkstemp makes 0600; a written file gets normal rights
@@ -26,6 +31,24 @@ def atomic_path(path, suffix: str | None = None):
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
         raise
+    finally:
+        os.close(fd)
+
+
+def _stale_name(path) -> str:
+    """The NAME in the temporary names of ``path`` (its base name, cut to leave room for the
+    ``.NAME.tmp-XXXXXXXX<suffix>`` of 255 bytes)."""
+    return os.path.basename(os.path.abspath(os.fspath(path)))[:200]
+
+
+def _flock(fd) -> bool:
+    """An exclusive, non-blocking flock on ``fd``; False where it is held or not possible."""
+    try:
+        import fcntl
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except (ImportError, OSError):
+        return False
+    return True
 
 
 def _umask() -> int:
@@ -49,7 +72,26 @@ def save_safetensors(path, tensors: dict) -> None:
     contiguous)."""
     from safetensors.torch import save_file
     with atomic_path(path) as tmp:
-        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp)
+        try:
+            save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp)
+        except Exception as e:       # SafetensorError, not an OSError, also for a full disk
+            raise _as_os_error(e, path) from None
+
+
+def _as_os_error(e: Exception, path):
+    """The ``OSError`` (naming ``path``) behind a library's own error type (safetensors' and
+    libsndfile's errors are not OSErrors): the errno of its ``(os error N)`` or ``[Errno N]``
+    text, else EIO with the library's message. ``e`` itself when it holds no I/O error."""
+    import errno
+    import re
+    text = str(e)
+    code = re.search(r"\(os error (\d+)\)|\[Errno (\d+)\]", text)
+    if code:
+        n = int(code.group(1) or code.group(2))
+        return OSError(n, os.strerror(n), os.fspath(path))
+    if re.search(r"I/O error|IoError|No space|disk full", text, re.I):
+        return OSError(errno.EIO, " ".join(text.split()), os.fspath(path))
+    return e
 
 
 def load_safetensors(path) -> dict:
@@ -92,9 +134,10 @@ _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
 
 
-def _stale_pattern(name: str):
+def _stale_pattern(name: str, suffix: str = ""):
     import re
-    return re.compile(r"\." + re.escape(name) + r"\.(tmp|old)-[A-Za-z0-9_]{8}\Z")
+    return re.compile(r"\." + re.escape(name) + r"\.(tmp|old)-[A-Za-z0-9_]{8}("
+                      + re.escape(suffix) + r")?\Z")
 
 
 def _lock(path):
@@ -121,13 +164,15 @@ def _unlock(fd) -> None:
         os.close(fd)
 
 
-def clean_stale(folder) -> list:
+def clean_stale(folder, suffix: str | None = None) -> list:
     """Remove the temporary siblings of ``folder`` left by a killed run (recognised by their name,
     and not locked by a live run). A previous content moved aside is put back where ``folder``
-    is missing (the run died between its two renames). Returns what was removed or restored."""
+    is missing (the run died between its two renames). With ``suffix``, ``folder`` is a file's
+    path and its temporary files (``atomic_path``: ``.NAME.tmp-XXXXXXXX<suffix>``) go too.
+    Returns what was removed or restored."""
     folder = os.path.abspath(os.fspath(folder))
     parent, name = os.path.split(folder)
-    pattern = _stale_pattern(name)
+    pattern = _stale_pattern(_stale_name(folder) if suffix is not None else name, suffix or "")
     try:
         entries = sorted(os.listdir(parent))
     except OSError:
@@ -136,7 +181,13 @@ def clean_stale(folder) -> list:
     for entry in entries:
         match = pattern.match(entry)
         path = os.path.join(parent, entry)
-        if not match or os.path.islink(path) or not os.path.isdir(path):
+        if not match or os.path.islink(path):
+            continue
+        if not os.path.isdir(path):
+            if suffix is not None and match.group(1) == "tmp" and os.path.isfile(path):
+                done += _remove_unlocked_file(path)
+            continue
+        if match.group(2):                    # a folder named like a file's temporary: not ours
             continue
         fd = _lock(path)
         if fd is None:                        # a live run holds it (or it cannot be locked)
@@ -150,6 +201,23 @@ def clean_stale(folder) -> list:
         finally:
             _unlock(fd)
     return done
+
+
+def _remove_unlocked_file(path: str) -> list:
+    """[path] after deleting the file ``path`` unless a live run holds its lock; else []."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return []
+    try:
+        if not _flock(fd):
+            return []
+        os.remove(path)
+        return [path]
+    except OSError:
+        return []
+    finally:
+        os.close(fd)
 
 
 def _exchange(a: str, b: str) -> bool:
@@ -234,6 +302,16 @@ def _remove(path: str) -> None:
             os.remove(path)
 
 
+def _mode_of(folder: str, default: int) -> int:
+    """The permission bits of the existing folder ``folder``, else ``default``."""
+    import stat
+    try:
+        st = os.stat(folder)
+    except OSError:
+        return default
+    return stat.S_IMODE(st.st_mode) if stat.S_ISDIR(st.st_mode) else default
+
+
 def _created_parents(folder: str) -> list:
     """The missing ancestors of ``folder``, outermost first."""
     missing = []
@@ -268,7 +346,9 @@ def staged_folder(folder, *, check=None):
         tmp = tempfile.mkdtemp(prefix=f".{name}.tmp-", dir=parent)
         lock = _lock(tmp)
         yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())             # mkdtemp makes 0700
+        # mkdtemp makes 0700: the folder gets the rights of the one it replaces (a private
+        # --out stays private), else the normal ones
+        os.chmod(tmp, _mode_of(folder, 0o777 & ~_umask()))
         with _signals_deferred():
             if check is not None and os.path.lexists(folder):
                 check(folder)

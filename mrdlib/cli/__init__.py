@@ -189,6 +189,25 @@ def cheap_exit() -> None:
         _EXIT["freeze"] = True
 
 
+#: Commands that do not read or write the model cache (``$MRD_CACHE``).
+NO_CACHE = ("info", "render")
+
+
+def check_cache_env() -> None:
+    """MrdError naming ``MRD_CACHE`` unless it is unset, a folder, or a path whose nearest
+    existing part is a folder (the cache is created there). Creates nothing."""
+    value = os.environ.get("MRD_CACHE")
+    if not value:
+        return
+    existing = os.path.abspath(os.path.expanduser(value))
+    while not os.path.exists(existing) and os.path.dirname(existing) != existing:
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        where = "" if existing == os.path.abspath(os.path.expanduser(value)) else f" at {existing}"
+        raise MrdError(f"MRD_CACHE={value}: expected a folder for mrdlib's cache of models and "
+                       f"data, found a file{where}")
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -199,6 +218,8 @@ def main(argv=None) -> int:
     cheap_exit()
     previous = _sigterm_as_interrupt()
     try:
+        if args.command not in NO_CACHE:
+            check_cache_env()
         with fewer_collections():
             return int(args.func(args) or 0)
     except MrdError as e:

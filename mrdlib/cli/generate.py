@@ -71,11 +71,15 @@ def add_pipeline_parsers(sub) -> None:
     g.set_defaults(func=cmd_generate)
 
 
-def _check_out(folder: str, command: str) -> str:
+def _check_out(folder: str, command: str, inputs: dict | None = None,
+               folders: dict | None = None) -> str:
     """The absolute ``--out``, checked before any work and without creating anything: a folder
-    that may be replaced (``check_output_folder``), writable, with a writable place beside it."""
-    from ..course.demo import check_output_folder
+    that may be replaced (``check_output_folder``), writable, with a writable place beside it,
+    holding none of the ``inputs`` and inside none of the input ``folders``
+    (``check_inputs_outside``)."""
+    from ..course.demo import check_inputs_outside, check_output_folder
     folder = os.path.abspath(folder)
+    check_inputs_outside(folder, inputs or {}, folders)
     try:
         check_output_folder(folder, command)
     except MrdError as e:
@@ -153,6 +157,19 @@ def _with_features(music, args, pipe):
     return Music.with_features(music, extra, source=ff.path(stem))
 
 
+def _check_sample_steps(args, pipe) -> None:
+    """``--sample-steps`` at most the diffusion model's T (checked before stage 1 runs); stage 1
+    alone takes none."""
+    steps = getattr(args, "sample_steps", None)
+    if steps is None or args.stage == 1:
+        return
+    n_train = pipe.diffusion.cfg.n_train_steps
+    if steps > n_train:
+        where = f"--model {args.model}" if args.model else "the course model"
+        raise MrdError(f"--sample-steps {steps}: expected at most the {n_train} diffusion steps "
+                       f"(T) {where} was trained with, found {steps}")
+
+
 def cmd_generate(args) -> int:
     with passive_threads():
         return _generate(args)
@@ -161,10 +178,13 @@ def cmd_generate(args) -> int:
 def _generate(args) -> int:
     from ..course.demo import output_set, public_path, write_dance
     log = print
-    out = _check_out(args.out, "generate")
+    out = _check_out(args.out, "generate",
+                     {"MUSIC": args.music, "--model": args.model, "--features": args.features},
+                     {"--model": args.model, "--features": args.features})
     log(f"reading {args.music} (decoding, features, beats)")
     music = _load_music(args.music)
     pipe = _pipeline(args.model, args.profile, log, args.stage)
+    _check_sample_steps(args, pipe)
     music = _with_features(music, args, pipe)
     t0 = time.perf_counter()
     options = {} if args.sample_steps is None else {"steps": args.sample_steps}
@@ -191,7 +211,7 @@ def _generate(args) -> int:
 
 def cmd_demo(args) -> int:
     from ..course.demo import demo
-    out = _check_out(args.out, "demo")
+    out = _check_out(args.out, "demo", {"--music": args.music})
     result = demo(out, music=args.music, profile=args.profile, seed=args.seed,
                   eval_songs=args.eval_songs, video=not args.no_video)
     print("\n" + result.table.to_markdown() + "\n")

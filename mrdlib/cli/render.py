@@ -10,7 +10,24 @@ from __future__ import annotations
 import os
 
 from ..errors import DataError
-from .args import check_out_file, non_negative_float, positive_float, positive_int, write_error
+from .args import _parse, check_out_file, positive_float, positive_int, write_error
+
+#: The highest ``--fps``: a video frame rate (a higher one only multiplies the frames to draw,
+#: 1e9 asked for a billion frames a second and ran out of memory resampling).
+MAX_FPS = 240.0
+#: The largest ``--width`` / ``--height`` (8K UHD's width): a frame is then 100 MB per view.
+MAX_PIXELS = 7680
+
+
+def frame_rate(text: str) -> float:
+    """``--fps``: 0 (keep the file's) or a finite number in (0, MAX_FPS]."""
+    return _parse(text, float, f"0 or a frame rate in (0, {MAX_FPS:g}]",
+                  lambda v: 0 <= v <= MAX_FPS)
+
+
+def pixels(text: str) -> int:
+    """``--width`` / ``--height``: an integer in [1, MAX_PIXELS]."""
+    return _parse(text, int, f"an integer from 1 to {MAX_PIXELS}", lambda v: 1 <= v <= MAX_PIXELS)
 
 
 def load_any_motion(path):
@@ -80,8 +97,10 @@ def render_command(args) -> int:
     if music and ext == ".mp4":
         sr = 44100
         audio = load_audio(music, sr)
-    frames = None if ext == ".png" else render.render_frames(motion, args.width, args.height,
-                                                             view=view)
+    # streamed: each frame goes to the encoder as it is drawn (memory of a few frames, whatever
+    # the length); the views are checked here, before any frame
+    frames = None if ext == ".png" else render.iter_frames(motion, args.width, args.height,
+                                                           view=view)
     try:
         if ext == ".png":
             render.contact_sheet(motion, n=args.frames, path=out, width=args.width,
@@ -103,10 +122,12 @@ def add_render_parser(subparsers) -> None:
     p.add_argument("motion", help="AIST++/EDGE .pkl or FineDance .npy motion file")
     p.add_argument("--out", required=True, help="output .mp4, .gif or .png (contact sheet)")
     p.add_argument("--music", help="audio file muxed into the MP4 (trimmed to the video)")
-    p.add_argument("--fps", type=non_negative_float, default=30.0,
-                   help="video frame rate (default 30; 0 keeps the file's)")
-    p.add_argument("--width", type=positive_int, default=320, help="pixels (default 320)")
-    p.add_argument("--height", type=positive_int, default=240, help="pixels (default 240)")
+    p.add_argument("--fps", type=frame_rate, default=30.0,
+                   help=f"video frame rate (default 30, at most {MAX_FPS:g}; 0 keeps the file's)")
+    p.add_argument("--width", type=pixels, default=320,
+                   help=f"pixels (default 320, at most {MAX_PIXELS})")
+    p.add_argument("--height", type=pixels, default=240,
+                   help=f"pixels (default 240, at most {MAX_PIXELS})")
     p.add_argument("--view", default="front",
                    help="front, three_quarter, side, back or top; several comma-separated sit "
                         "side by side")

@@ -109,6 +109,61 @@ def check_output_folder(folder, command: str) -> None:
     if other:
         raise MrdError(f"{folder}: holds {other[0]}, which `mrd {command}` did not write; "
                        f"refusing to replace the folder (move the file or choose another one)")
+    made = {os.path.dirname(f) for f in files}         # the folders of the listed files
+    made |= {p for f in made for p in _parents(f)}
+    for sub in _subfolders(folder):
+        if sub not in made:
+            raise MrdError(f"{folder}: holds the folder {sub}/, which `mrd {command}` did not "
+                           f"write; refusing to replace the folder (move it or choose another "
+                           f"one)")
+
+
+def _parents(rel: str) -> list:
+    """The folders above the relative path ``rel`` ('a/b/c' -> ['a/b', 'a'])."""
+    out = []
+    while rel:
+        rel = os.path.dirname(rel)
+        if rel:
+            out.append(rel)
+    return out
+
+
+def _subfolders(folder: str) -> list:
+    """Every folder under ``folder`` (not followed through links) as a relative path with ``/``,
+    sorted."""
+    found = []
+    for root, dirs, _ in os.walk(folder):
+        dirs[:] = sorted(d for d in dirs if not os.path.islink(os.path.join(root, d)))
+        found += [os.path.relpath(os.path.join(root, d), folder).replace(os.sep, "/")
+                  for d in dirs]
+    return sorted(found)
+
+
+def _inside(path: str, folder: str) -> bool:
+    """Whether ``path`` is ``folder`` or under it (both as real paths)."""
+    path, folder = os.path.realpath(path), os.path.realpath(folder)
+    return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
+
+
+def check_inputs_outside(out, inputs: dict, folders: dict | None = None) -> None:
+    """Refuse (``MrdError`` naming both) an input file or folder inside the output folder
+    ``out``, which a run replaces whole (``inputs``: label -> path, None skipped: the music the
+    user asked to dance to would be deleted), and an ``out`` inside one of the input
+    ``folders`` (label -> path: a model folder would hold files its manifest does not list).
+    Creates nothing."""
+    out = os.fspath(out)
+    for label, path in inputs.items():
+        if path is not None and not isinstance(path, (str, os.PathLike)):
+            continue                                   # a Music or an array: not a file
+        if path is not None and _inside(os.fspath(path), out):
+            raise MrdError(f"{label} {os.fspath(path)}: expected an input outside the output "
+                           f"folder {out}, which the run replaces whole, found it inside; copy "
+                           f"it elsewhere or choose another --out")
+    for label, path in (folders or {}).items():
+        if path is not None and _inside(out, os.fspath(path)):
+            raise MrdError(f"--out {out}: expected an output folder outside {label} "
+                           f"{os.fspath(path)}, found it inside (it would change the input "
+                           f"folder); choose another --out")
 
 
 @contextlib.contextmanager
@@ -168,8 +223,9 @@ def demo(out: str, *, music=None, profile=None, seed: int = 0, eval_songs: int |
     if eval_songs is not None and not (isinstance(eval_songs, int) and eval_songs >= 2):
         raise MrdError(f"demo: eval_songs expected an integer >= 2 (FID needs two dances), "
                        f"found {eval_songs!r}")
-    song = Music.load(music) if music is not None else None   # bad music fails before training
     out = os.path.abspath(os.fspath(out))
+    check_inputs_outside(out, {"music": music})               # a run must not delete its input
+    song = Music.load(music) if music is not None else None   # bad music fails before training
     check_output_folder(out, "demo")                          # and so does a folder of others'
     log("mrd demo: MotionRAG-Diff on the embedded synthetic world "
         "(stage 1: contrastive retrieval on a pruned motion graph; stage 2: diffusion refinement)")

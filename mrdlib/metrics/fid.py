@@ -106,13 +106,23 @@ def feature_matrix(sequences, kind: str, fps: float = 60, protocol: str = "baila
     return np.stack(values)
 
 
+#: Frames each sequence needs, at its own rate (features of one frame are meaningless).
+MIN_FRAMES = 2
+
+
 def prepare_sequences(sequences, name: str, fps: float, protocol: str = "bailando",
                       max_frames: int | None = None) -> tuple[list[np.ndarray], float]:
     """Validate sequences and bring them to the protocol's sets: a published protocol resamples
     to its native rate (30 fps output is upsampled to 60 for Bailando's), then the first
     ``max_frames`` frames are kept. Returns (sequences, fps)."""
     proto = get_protocol(protocol)
-    seqs = as_joint_list(sequences, name)
+    # a feature needs a velocity: two frames (one frame, resampled to 60 fps, gave FID_g 1e20)
+    seqs = as_joint_list(sequences, name, min_frames=MIN_FRAMES)
+    if max_frames is not None and not (isinstance(max_frames, (int, np.integer))
+                                       and not isinstance(max_frames, bool)
+                                       and max_frames >= MIN_FRAMES):
+        raise DataError(f"max_frames: expected None or an integer >= {MIN_FRAMES}, found "
+                        f"{max_frames!r}")
     if proto.comparable and fps != proto.native_fps:
         seqs = [resample_joints(s, fps, proto.native_fps) for s in seqs]
         fps = proto.native_fps

@@ -87,6 +87,11 @@ def get_protocol(protocol) -> FeatureProtocol:
                         f"found {protocol!r}") from None
 
 
+#: The largest joint coordinate the metrics take, in metres (100 km): a dancer is never that far
+#: from the origin, and squares of larger velocities overflow (pfc on 1e300 returned NaN).
+MAX_METRES = 1e5
+
+
 def as_joints(joints, name: str = "joints", min_frames: int = 1) -> np.ndarray:
     """Validate one sequence of joint positions and return it as a float64 (T, J, 3) array.
 
@@ -112,6 +117,10 @@ def as_joints(joints, name: str = "joints", min_frames: int = 1) -> np.ndarray:
         bad = int((~np.isfinite(a)).sum())
         raise DataError(f"{name}: expected finite joint positions, found {bad} NaN/inf values "
                         f"of {a.size}")
+    largest = float(np.abs(a).max()) if a.size else 0.0
+    if largest > MAX_METRES:
+        raise DataError(f"{name}: expected joint positions within {MAX_METRES:g} m of the "
+                        f"origin, found {largest:g} m")
     return a
 
 

@@ -14,6 +14,8 @@ metadata (``bitexact``, ``-map_metadata -1``).
 """
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import shutil
 import subprocess
@@ -21,7 +23,7 @@ import tempfile
 
 import numpy as np
 
-from ..errors import DataError, MrdError
+from ..errors import DataError, MrdError, check_finite, check_positive, real_array
 from ..io_utils import atomic_path
 from ..progress import track
 from .frames import PROGRESS_MIN_FRAMES, FrameStream
@@ -29,6 +31,8 @@ from .frames import PROGRESS_MIN_FRAMES, FrameStream
 #: x264 threads: a fixed number, so the bytes do not depend on the machine's core count (x264's
 #: ``auto`` is 1.5 x cores). One is enough: encoding runs beside rendering, ~10x faster than it.
 X264_THREADS = 1
+#: The highest sample rate of an audio array (libsndfile's and AAC's limit is lower still).
+MAX_SR = 768_000
 #: ffmpeg options that keep version strings, dates and input metadata out of the file.
 BITEXACT = ["-map_metadata", "-1", "-fflags", "+bitexact", "-flags:v", "+bitexact",
             "-flags:a", "+bitexact"]
@@ -134,7 +138,7 @@ def write_video(frames, path, fps: float, audio=None, sr: int | None = None, *,
         show = progress
     else:
         show = None if known is not None and known > PROGRESS_MIN_FRAMES else False
-    with tempfile.TemporaryDirectory(prefix="mrd-video-") as work:
+    with _work_folder(path) as work:
         with atomic_path(path, suffix=ext) as tmp:
             video = tmp if audio is None else os.path.join(work, "video" + ext)
             n = _encode(track(it, show, desc="encode", unit="frame", total=known), first.shape,
@@ -142,8 +146,65 @@ def write_video(frames, path, fps: float, audio=None, sr: int | None = None, *,
             if known is not None and n != known:
                 raise DataError(f"write_video frames: expected {known} frames, found {n}")
             if audio is not None:
-                _mux(video, _audio_file(audio, sr, n / fps, work), n / fps, tmp, work, path)
+                _mux(video, _audio_file(audio, sr, n / fps, work, path), n / fps, tmp, work,
+                     path)
     return path
+
+
+#: The prefix of the work folders of earlier versions, in ``$TMPDIR`` (a killed run left them).
+OLD_WORK_PREFIX = "mrd-video-"
+
+
+@contextlib.contextmanager
+def _work_folder(path: str):
+    """A locked work folder ``.NAME.tmp-XXXXXXXX`` beside ``path`` (the encoder's logs, the
+    silent video and the soundtrack before they are muxed), removed at the end. The ones a killed
+    run left for the same ``path``, and its ``$TMPDIR/mrd-video-*`` of earlier versions, are
+    removed first (when no live run holds them)."""
+    from ..io_utils import _lock, _remove, _stale_name, _unlock, clean_stale
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    clean_stale(path, suffix=os.path.splitext(path)[1])
+    _clean_old_work_folders()
+    work = tempfile.mkdtemp(prefix=f".{_stale_name(path)}.tmp-", dir=folder)
+    lock = _lock(work)
+    try:
+        yield work
+    finally:
+        _remove(work)
+        _unlock(lock)
+
+
+def _clean_old_work_folders() -> list:
+    """Remove ``$TMPDIR/mrd-video-XXXXXXXX`` folders of this user that no live run locks."""
+    import re
+
+    from ..io_utils import _lock, _remove, _unlock
+    root = tempfile.gettempdir()
+    pattern = re.compile(re.escape(OLD_WORK_PREFIX) + r"[A-Za-z0-9_]{8}\Z")
+    removed = []
+    try:
+        entries = os.listdir(root)
+    except OSError:
+        return removed
+    for entry in entries:
+        p = os.path.join(root, entry)
+        if not pattern.match(entry) or os.path.islink(p) or not os.path.isdir(p):
+            continue
+        try:
+            if os.stat(p).st_uid != os.getuid():
+                continue
+        except OSError:
+            continue
+        fd = _lock(p)
+        if fd is None:
+            continue
+        try:
+            _remove(p)
+            removed.append(p)
+        finally:
+            _unlock(fd)
+    return removed
 
 
 def _encode(frames, shape: tuple, fps: float, crf: int, out: str, work: str, path: str) -> int:
@@ -205,17 +266,26 @@ def _check_audio(audio, sr) -> None:
         if not os.path.isfile(p):
             raise DataError(f"{p}: audio file not found")
         return
-    if not sr:
+    if sr is None:
         raise DataError("write_video sr: expected the sample rate of the audio array, found none")
-    a = np.asarray(audio)
+    check_positive("write_video sr", sr, "a positive, finite sample rate in Hz")
+    if int(sr) != sr or sr > MAX_SR:
+        raise DataError(f"write_video sr: expected a whole number of Hz up to {MAX_SR}, "
+                        f"found {sr!r}")
+    a = audio if isinstance(audio, np.ndarray) else real_array("write_video audio", audio)
+    if a.dtype.kind not in "iuf":
+        raise DataError(f"write_video audio: expected real samples (int or float), found dtype "
+                        f"{a.dtype}")
     if a.ndim not in (1, 2) or a.size == 0:
         raise DataError(f"write_video audio: expected (N,) or (N, C) samples, "
                         f"found shape {a.shape}")
+    check_finite("write_video audio", a)
 
 
-def _audio_file(audio, sr, duration: float, work: str) -> str:
+def _audio_file(audio, sr, duration: float, work: str, path: str) -> str:
     """A file ffmpeg can read for ``audio`` (a path as is; an array written as 16-bit wav,
-    trimmed to ``duration`` seconds, a block at a time: no copy of the whole song)."""
+    trimmed to ``duration`` seconds, a block at a time: no copy of the whole song). A write that
+    fails (full disk, ``ulimit -f``) is an OSError naming the video ``path``."""
     if isinstance(audio, (str, os.PathLike)):
         return os.fspath(audio)
     import soundfile as sf
@@ -225,14 +295,35 @@ def _audio_file(audio, sr, duration: float, work: str) -> str:
     a = a[: int(round(duration * sr))]
     p = os.path.join(work, "audio.wav")
     block = 1 << 16
-    with sf.SoundFile(p, "w", samplerate=int(sr), channels=1 if a.ndim == 1 else a.shape[1],
-                      subtype="PCM_16") as f:
-        for i in range(0, len(a), block):
-            if a.dtype == np.int16:                   # 16-bit samples (Music.pcm) as they are
-                f.write(np.ascontiguousarray(a[i:i + block]))
-            else:
-                f.write(np.clip(np.asarray(a[i:i + block], dtype=np.float32), -1, 1))
+    try:
+        with sf.SoundFile(p, "w", samplerate=int(sr), channels=1 if a.ndim == 1 else a.shape[1],
+                          subtype="PCM_16") as f:
+            for i in range(0, len(a), block):
+                if a.dtype == np.int16:               # 16-bit samples (Music.pcm) as they are
+                    f.write(np.ascontiguousarray(a[i:i + block]))
+                else:
+                    f.write(np.clip(np.asarray(a[i:i + block], dtype=np.float32), -1, 1))
+    except sf.SoundFileError as e:                    # LibsndfileError is not an OSError
+        raise _soundtrack_error(e, work, path) from None
     return p
+
+
+def _soundtrack_error(e: Exception, work: str, path: str) -> OSError:
+    """The OSError naming ``path`` for libsndfile's error while writing the soundtrack in
+    ``work``: ENOSPC where the disk has no room left, else EIO with libsndfile's text (its
+    "System error." for ``ulimit -f``)."""
+    try:
+        st = os.statvfs(work)
+        full = st.f_bavail * st.f_frsize < (1 << 20)
+    except (OSError, AttributeError):
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), path)
+    return OSError(errno.EIO, f"could not write the soundtrack (libsndfile: {_one_line(e)})", path)
+
+
+def _one_line(e) -> str:
+    return " ".join(str(e).split())
 
 
 def _gif(frames, fps: float, loop: int = 0) -> bytes:
