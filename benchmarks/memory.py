@@ -2,6 +2,7 @@
 dances, "stage 1 | stage 2", with the music) against the length of the song.
 
     python benchmarks/memory.py [--quick] [--minutes 1 5 10 30] [--size 160x120]
+    python benchmarks/memory.py --render-command [--minutes 3] [--size 1280x720]
 
 Every measurement runs in a fresh Python process, which builds its inputs (two real AIST++ takes
 looped to the length, 30 fps, and a click track at 22,050 Hz as the music, float32 mono), renders
@@ -181,6 +182,84 @@ def measure(kind: str, seconds: float, width: int, height: int) -> dict:
             "numpy": np.__version__}
 
 
+def measure_render_command(seconds: float, width: int, height: int) -> dict:
+    """``mrd render`` (the command, in this process) of a FineDance motion of ``seconds``
+    (``data_stubs/finedance`` takes looped, saved as a (T, 315) npy at 30 fps) with a click track
+    as ``--music``, at ``width`` x ``height``: this process's peak RSS from its start (imports
+    included, no reset) and ffmpeg's."""
+    import numpy as np
+
+    from mrdlib.audio import click_track
+    from mrdlib.cli import main as mrd
+    from mrdlib.data.synth import write_wav
+
+    takes = [np.load(f) for f in
+             sorted(glob.glob(os.path.join(ROOT, "data_stubs", "finedance", "motion", "*.npy")))]
+    n = int(round(seconds * FPS))
+    rows = np.concatenate(takes * -(-n // sum(len(t) for t in takes)))[:n]
+    with tempfile.TemporaryDirectory(prefix="mrd-memory-") as work:
+        motion, music = os.path.join(work, "long.npy"), os.path.join(work, "music.wav")
+        np.save(motion, rows.astype(np.float32))
+        write_wav(music, click_track(120, seconds + 1.0, SR), SR)
+        del rows, takes
+        out = os.path.join(work, "dance.mp4")
+        watch = _FfmpegPeaks()
+        t0 = time.perf_counter()
+        rc = mrd(["render", motion, "--out", out, "--music", music, "--width", str(width),
+                  "--height", str(height)])
+        wall = time.perf_counter() - t0
+        peak_kb = _status_kb("VmHWM")
+        time.sleep(0.1)
+        ffmpeg_kb = max(watch.peaks_kb, default=0)
+        from mrdlib import render
+        info = render.video_info(out)
+        n_video = _frame_count(out)
+    assert rc == 0 and n_video == n, (rc, n_video, n)
+    return {"kind": "mrd render", "minutes": seconds / 60, "frames": n, "width": width,
+            "height": height, "wall_s": round(wall, 1),
+            "frames_per_second": round(n / wall, 1),
+            "python_peak_rss_mb": round(peak_kb / 1024, 1),
+            "ffmpeg_peak_rss_mb": round(ffmpeg_kb / 1024, 1),
+            "peak_rss_mb": round((peak_kb + ffmpeg_kb) / 1024, 1),
+            "array_of_every_frame_gib": round(n * width * height * 3 / 2**30, 1),
+            "video": info["video"], "audio": info["audio"], "backend": render.backend()}
+
+
+def render_command_main(minutes: float, size: tuple, timeout: float) -> dict:
+    """Measure ``mrd render`` in a fresh process and add it to ``results/memory.json`` under
+    ``render_command`` (the other figures are kept)."""
+    from _machine import machine_info
+
+    from mrdlib.io_utils import atomic_write_text
+    cmd = [sys.executable, os.path.abspath(__file__), "--child-render", str(minutes),
+           f"{size[0]}x{size[1]}"]
+    env = dict(os.environ, MRD_PROGRESS="0")
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=timeout)
+    if out.returncode != 0:
+        raise RuntimeError(f"mrd render {minutes} min failed:\n{out.stderr[-3000:]}")
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"  mrd render {minutes:g} min at {size[0]}x{size[1]} ({r['backend']}): peak "
+          f"{r['python_peak_rss_mb']} + ffmpeg {r['ffmpeg_peak_rss_mb']} MiB = "
+          f"{r['peak_rss_mb']} MiB (every frame as one array: {r['array_of_every_frame_gib']} "
+          f"GiB), {r['frames_per_second']} frames/s, {r['wall_s']} s", flush=True)
+    path = os.path.join(HERE, "results", "memory.json")
+    figures = {}
+    if os.path.isfile(path):
+        with open(path) as f:
+            figures = json.load(f)
+    forced = os.environ.get("MRD_RENDER_BACKEND")
+    figures["render_command"] = {
+        **r, "load_average_1min": round(os.getloadavg()[0], 2), "target_peak_rss_mb": 1536,
+        "command": (f"MRD_RENDER_BACKEND={forced} " if forced else "")
+        + f"python benchmarks/memory.py --render-command --minutes {minutes:g} "
+          f"--size {size[0]}x{size[1]}",
+        "machine": machine_info()}
+    # the other figures keep the machine they were measured on
+    atomic_write_text(path, json.dumps(figures, indent=2) + "\n")
+    print(path)
+    return r
+
+
 # ---- the driver --------------------------------------------------------------------------------
 
 def run_child(kind: str, minutes: float, size: tuple, timeout: float) -> dict:
@@ -220,7 +299,15 @@ def main() -> None:
                     help="panel size WxH for every length (default: chosen by the rate probe)")
     ap.add_argument("--budget-s", type=float, default=600.0,
                     help="the longest time one length may take (default 600 s)")
+    ap.add_argument("--render-command", action="store_true",
+                    help="measure `mrd render` of a FineDance motion (default 3 minutes at "
+                         "1280x720) instead, added to memory.json as render_command")
     args = ap.parse_args()
+    if args.render_command:
+        size = tuple(int(v) for v in (args.size or "1280x720").lower().split("x"))
+        minutes = (args.minutes or [3.0])[0]
+        render_command_main(minutes, size, max(600.0, 8 * args.budget_s))
+        return
 
     from _machine import write_result
 
@@ -329,7 +416,10 @@ def _backend() -> str:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 5 and sys.argv[1] == "--child":
+    if len(sys.argv) == 4 and sys.argv[1] == "--child-render":
+        w, h = (int(v) for v in sys.argv[3].split("x"))
+        print(json.dumps(measure_render_command(float(sys.argv[2]) * 60, w, h)))
+    elif len(sys.argv) == 5 and sys.argv[1] == "--child":
         w, h = (int(v) for v in sys.argv[4].split("x"))
         print(json.dumps(measure(sys.argv[2], float(sys.argv[3]) * 60, w, h)))
     else:

@@ -159,12 +159,11 @@ OLD_WORK_PREFIX = "mrd-video-"
 def _work_folder(path: str):
     """A locked work folder ``.NAME.tmp-XXXXXXXX`` beside ``path`` (the encoder's logs, the
     silent video and the soundtrack before they are muxed), removed at the end. The ones a killed
-    run left for the same ``path``, and its ``$TMPDIR/mrd-video-*`` of earlier versions, are
-    removed first (when no live run holds them)."""
-    from ..io_utils import _lock, _remove, _stale_name, _unlock, clean_stale
+    run left for the same ``path`` are removed by ``atomic_path`` (its ``clean_stale`` takes
+    both), the ``$TMPDIR/mrd-video-*`` of earlier versions here (when no live run holds them)."""
+    from ..io_utils import _lock, _remove, _stale_name, _unlock
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    clean_stale(path, suffix=os.path.splitext(path)[1])
     _clean_old_work_folders()
     work = tempfile.mkdtemp(prefix=f".{_stale_name(path)}.tmp-", dir=folder)
     lock = _lock(work)
