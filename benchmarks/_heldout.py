@@ -141,10 +141,13 @@ class NetworkSilenced:
         return False
 
 
-def kinetic_features(joint_seqs: list) -> np.ndarray:
-    """(N, 72) kinetic features of the dances (upsampled to 60 fps, as ``score`` does)."""
-    from mrdlib.metrics.fid import feature_matrix
-    return feature_matrix([upsample(j) for j in joint_seqs], "kinetic", fps=60)
+def kinetic_features(joint_seqs: list, upsampled: bool = False) -> np.ndarray:
+    """(N, 72) kinetic features of 30 fps dances (``upsampled``: already at 60 fps), prepared
+    exactly as ``score``'s ``quality_metrics`` prepares them."""
+    from mrdlib.metrics.fid import feature_matrix, prepare_sequences
+    seqs = joint_seqs if upsampled else [upsample(j) for j in joint_seqs]
+    seqs, fps = prepare_sequences(seqs, "dances", 60)
+    return feature_matrix(seqs, "kinetic", fps)
 
 
 def fid_k_band(rows_a: list, rows_b: list, held: HeldOut, *, n: int = 400, seed: int = 0
@@ -154,9 +157,10 @@ def fid_k_band(rows_a: list, rows_b: list, held: HeldOut, *, n: int = 400, seed:
     recorded; under 'no difference' that is the spread of the difference. Returns
     {"difference": FID_k(A) - FID_k(B), "band": the 95% quantile of |difference| under swaps,
     "p": the fraction of swaps at least as large as the observed |difference|}."""
-    from mrdlib.metrics.fid import fid
-    pool = kinetic_features([j[::2] for j in held.pool])   # pool is 60 fps: back to 30 first
-    fa, fb = kinetic_features(rows_a), kinetic_features(rows_b)
+    from mrdlib.metrics.fid import fid, normalise
+    pool = kinetic_features(held.pool, upsampled=True)
+    fa, fb = normalise(kinetic_features(rows_a), pool), normalise(kinetic_features(rows_b), pool)
+    pool = normalise(pool, pool)
     observed = fid(fa, pool) - fid(fb, pool)
     rng = np.random.default_rng(seed)
     null = []

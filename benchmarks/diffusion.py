@@ -254,6 +254,10 @@ def main() -> int:
              "from_noise_vs_diffusion_only": ("stage2_from_noise", "diffusion_only")}
     bands = {k: fid_k_band(j0[a], j0[b], held, seed=i) for i, (k, (a, b)) in
              enumerate(pairs.items())}
+    for k, (a, b) in pairs.items():          # the band's features are the table's features
+        table = runs[a][0][0]["fid_k"] - runs[b][0][0]["fid_k"]
+        if abs(bands[k]["difference"] - table) > 1e-6 * max(1.0, abs(table)):
+            raise RuntimeError(f"fid_k_band {k}: {bands[k]['difference']} != {table}")
     figures["fid_k_bands"] = bands
     band = max(b["band"] for b in bands.values())
     figures["fid_k_band"] = band
