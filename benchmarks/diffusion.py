@@ -28,7 +28,7 @@ Keys:
   (course setting).
 - ``fid_k_band``: the half-width of the 95% band of a FID_k difference between two rows on these
   songs (per-song swap test, ``_heldout.fid_k_band``; the largest of the pairs in
-  ``fid_k_bands``); a difference inside it is a tie.
+  ``fid_k_bands``, each target is read with its own pair's); a difference inside it is a tie.
 - ``informativeness``: held-out reconstruction error of x0 (normalised space) at each noise
   level with the window's own candidates, with none, with another song's, and with another
   song's four conditions (``mrdlib.diffusion.diagnostics``), for the course model and the
@@ -311,16 +311,20 @@ def main() -> int:
     s2, ik = r["stage2"], r["stage1_ik"]
     fn, fn_nc, do = r["stage2_from_noise"], r["stage2_from_noise_no_candidates"], \
         r["diffusion_only"]
+    pb = {k: v["band"] for k, v in bands.items()}          # each target read with its pair's
     figures["targets"] = {
         "1_course_beats_stage1_ik": {
-            "fid_k_beyond_band": s2["fid_k"] < ik["fid_k"] - band,
+            "fid_k_beyond_band": s2["fid_k"] < ik["fid_k"] - pb["stage2_vs_stage1_ik"],
             "fid_g_at_most_1.2x": s2["fid_g"] <= 1.2 * ik["fid_g"],
             "bas_at_least_0.95x": s2["bas"] >= 0.95 * ik["bas"],
             "pfc_no_worse": s2["pfc"] <= ik["pfc"]},
-        "2_matched_beats_mismatched": r["stage2_mismatched"]["fid_k"] - s2["fid_k"] > band,
-        "3_from_noise_candidates_help": fn_nc["fid_k"] - fn["fid_k"] > band,
+        "2_matched_beats_mismatched":
+            r["stage2_mismatched"]["fid_k"] - s2["fid_k"] > pb["stage2_vs_mismatched"],
+        "3_from_noise_candidates_help":
+            fn_nc["fid_k"] - fn["fid_k"] > pb["from_noise_vs_no_candidates"],
         "4_from_noise_beats_diffusion_only_every_seed": {
-            "fid_k": all(a < b - band for a, b in zip(fn["fid_k_seeds"], do["fid_k_seeds"])),
+            "fid_k": all(a < b - pb["from_noise_vs_diffusion_only"]
+                         for a, b in zip(fn["fid_k_seeds"], do["fid_k_seeds"])),
             "pfc": all(runs["stage2_from_noise"][i][0]["pfc"] < runs["diffusion_only"][i][0]["pfc"]
                        for i in range(len(SEEDS)))},
         "course_setting_is_the_validation_choice":
