@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import os
 import pickle
+import pickletools
 import struct
 import subprocess
 import sys
@@ -239,6 +240,101 @@ def test_huge_memo_index_allocates_nothing():
     assert out.returncode == 0 and out.stdout.startswith("LOADED NoneType"), out.stdout
 
 
+# ------------------------------------------------------------------ memory amplification
+
+POSES = np.arange(14000 * 72, dtype=np.float64).reshape(14000, 72)   # 8,064,000 bytes
+
+
+def budget_message(path: str, size: int, found: int) -> str:
+    return (f"{path}: expected a pickle that builds at most {4 * size + 2**20} bytes (4 x its "
+            f"{size} bytes + 1048576, each reference to a shared value counted), found {found} "
+            f"bytes or more")
+
+
+def load_isolated(loader: str, path: str, mem_gib: float = 1.0) -> str:
+    """``loader(path)`` (``aistpp.load_motion``, ``safe_pickle.load``) in a fresh interpreter
+    limited to ``mem_gib`` of address space; returns its stdout: the MrdError or LOADED."""
+    code = textwrap.dedent(f"""
+        import resource
+        resource.setrlimit(resource.RLIMIT_AS, ({int(mem_gib * 2**30)}, {int(mem_gib * 2**30)}))
+        from mrdlib.data import aistpp, safe_pickle
+        from mrdlib.errors import MrdError
+        try:
+            {loader}({path!r})
+            print("LOADED")
+        except MrdError as e:
+            print(type(e).__name__ + ": " + str(e))
+    """)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONPATH=ROOT)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, env=env, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-500:]
+    return out.stdout
+
+
+def test_a_memoised_array_referenced_300_times_is_refused(tmp_path):
+    # One array and 299 BINGETs of it: an 8.4 MB file that np.asarray would stack into 2.4 GB.
+    path = str(tmp_path / "amp.pkl")
+    data = pickle.dumps({"smpl_poses": [POSES] * 300, "smpl_trans": np.zeros((14000, 3))},
+                        protocol=4)
+    gets = [arg for op, arg, _ in pickletools.genops(data) if op.name == "BINGET"]
+    assert len(data) < 8_500_000 and max(gets.count(k) for k in set(gets)) == 299
+    with open(path, "wb") as f:
+        f.write(data)
+    built = POSES.nbytes + 14000 * 3 * 8               # the two arrays, built once
+    limit = 4 * len(data) + 2**20
+    uses = (limit - built) // POSES.nbytes + 1         # the reference that goes over
+    assert uses == 4
+    assert load_isolated("aistpp.load_motion", path) == "DataError: " + budget_message(
+        path, len(data), built + uses * POSES.nbytes) + "\n"
+
+
+def test_one_memoised_bytes_as_the_data_of_300_arrays_is_refused(tmp_path):
+    raw = POSES.tobytes()
+    fb = glob("numpy._core.numeric", "_frombuffer")
+    dt = plain_dtype("f8") + b"q\x01"
+    first = fb + tup(by(raw) + b"q\x00", dt, tup(i(14000), i(72)), s("C")) + b"R"
+    again = fb + tup(b"h\x00", b"h\x01", tup(i(14000), i(72)), s("C")) + b"R"
+    data = pk(b"](" + first + again * 299 + b"e")
+    assert len(data) < 8_100_000
+    path = str(tmp_path / "bytes.pkl")
+    with open(path, "wb") as f:
+        f.write(data)
+    arrays = (4 * len(data) + 2**20) // len(raw) + 1   # the array that goes over
+    assert arrays == 5
+    assert load_isolated("safe_pickle.load", path) == "DataError: " + budget_message(
+        path, len(data), arrays * len(raw)) + "\n"
+
+
+@pytest.mark.parametrize("shape, built, uses", [
+    ("array", 8000, 4), ("list", 8000, 4), ("str", 0, 5), ("bytes", 0, 5)])
+def test_shared_values_are_within_the_budget_of_four_times_the_file(monkeypatch, shape, built,
+                                                                     uses):
+    """With no slack, the bytes built stay within 4 x the file's size: an 8000-byte array (or a
+    list holding one) built once loads at 4 uses, not 5; a string or bytes, the file's own
+    bytes at its first use, loads at 5, not 6."""
+    monkeypatch.setattr(safe_pickle, "BUDGET_SLACK", 0)
+    value = {"array": np.ones(1000), "list": [np.ones(1000)], "str": "x" * 8000,
+             "bytes": b"x" * 8000}[shape]
+    ok, over = (pickle.dumps([value] * n, protocol=4) for n in (uses, uses + 1))
+    assert len(safe_pickle.loads(ok)) == uses
+    with pytest.raises(DataError) as e:
+        safe_pickle.loads(over, "over.pkl")
+    size = len(over)
+    assert str(e.value) == (f"over.pkl: expected a pickle that builds at most {4 * size} bytes "
+                            f"(4 x its {size} bytes + 0, each reference to a shared value "
+                            f"counted), found {built + uses * 8000} bytes or more")
+
+
+def test_big_endian_arrays_count_their_byte_swapped_copy(monkeypatch):
+    monkeypatch.setattr(safe_pickle, "BUDGET_SLACK", 0)
+    big = pickle.dumps(np.arange(1000, dtype=">f8"), protocol=2)     # BUILD path: swapped
+    assert safe_pickle.loads(big).dtype == np.dtype("f8")
+    monkeypatch.setattr(safe_pickle, "MAX_AMPLIFICATION", 1)
+    with pytest.raises(DataError, match=r"found 16000 bytes or more$"):
+        safe_pickle.loads(big)
+
+
 # ------------------------------------------------------------------ bounded structure
 
 def test_nesting_is_bounded():
@@ -283,6 +379,40 @@ def test_dict_entries_are_bounded():
         safe_pickle.loads(data)
     assert len(safe_pickle.loads(b"\x80\x02}(" + b"".join(i(k) + N for k in range(10_000))
                                  + b"u.")) == 10_000
+
+
+def test_single_setitems_count_towards_the_dict_entry_bound():
+    # 10,001 SETITEM opcodes of one entry each, into one dict and into 10,001 dicts.
+    def one_dict(n):
+        return b"\x80\x02}" + b"".join(i(k) + N + b"s" for k in range(n)) + b"."
+
+    many = b"\x80\x02(" + (b"}" + i(0) + N + b"s") * 10_001 + b"l."
+    for data in (one_dict(10_001), many):
+        with pytest.raises(UnsafePickleError) as e:
+            safe_pickle.loads(data, "keys.pkl")
+        assert str(e.value) == ("keys.pkl: refused to load: more than 10000 dict entries; "
+                                "expected only numeric numpy arrays and plain containers "
+                                "(nothing was executed)")
+    assert len(safe_pickle.loads(one_dict(10_000))) == 10_000
+
+
+def nested_list(depth: int, inner: bytes = b"") -> bytes:
+    """``depth`` lists, each holding the next; ``inner`` (if any) goes into the innermost."""
+    return b"]" * depth + inner + (b"a" if inner else b"") + b"a" * (depth - 1)
+
+
+def test_a_shared_value_is_nested_where_it_is_used_again():
+    # A 20-deep list, memoised, then fetched (BINGET) inside another 20-deep list: 40 deep.
+    shared = nested_list(20) + b"q\x00"
+    data = b"\x80\x02(" + shared + nested_list(20, b"h\x00") + b"l."
+    with pytest.raises(UnsafePickleError) as e:
+        safe_pickle.loads(data, "deep.pkl")
+    assert str(e.value) == ("deep.pkl: refused to load: containers nested deeper than 32; "
+                            "expected only numeric numpy arrays and plain containers (nothing "
+                            "was executed)")
+    ok = b"\x80\x02(" + shared + nested_list(10, b"h\x00") + b"l."   # 1 + 10 + 20 = 31 deep
+    first, second = safe_pickle.loads(ok)
+    assert second[0][0][0][0][0][0][0][0][0][0] is first
 
 
 @pytest.mark.parametrize("key, found", [(tup(i(1)), "tuple"), (b"]", "list")])

@@ -10,15 +10,22 @@ ever looked up: each allowed global (``numpy.dtype``, ``numpy.core.multiarray._r
   must be that of a plain numeric dtype, and numpy never sees it;
 - an array's declared size (shape x itemsize) must equal the bytes of data the pickle holds,
   checked before anything is allocated, so an array is never bigger than the file;
-- the file, the opcodes it holds, the dict keys and the nesting of the result are bounded.
+- the file, the opcodes it holds, the dict keys and the nesting of the result are bounded;
+- so is the memory the whole file builds (``MAX_AMPLIFICATION`` x its size + ``BUDGET_SLACK``):
+  every array copied out of the pickle's data, plus every further reference to a shared array,
+  string or container (a memo reference costs nothing in the pickle, but whoever stacks or copies
+  the result pays for each one). One memoised array referenced 300 times, or one memoised
+  ``bytes`` used as the data of 300 arrays, is refused instead of taking 300 times its size.
 
 Anything else raises ``UnsafePickleError`` naming the file (nothing was executed); a truncated
-or garbled file raises ``DataError``. The pure-Python ``pickle._Unpickler`` runs the opcodes
-(its memo is a dict: the C one allocates an array as long as the largest memo index).
+or garbled file, or one over the memory budget, raises ``DataError``. The pure-Python
+``pickle._Unpickler`` runs the opcodes (its memo is a dict: the C one allocates an array as long
+as the largest memo index).
 """
 from __future__ import annotations
 
 import collections
+import contextvars
 import io
 import math
 import os
@@ -36,6 +43,8 @@ MAX_DICT_KEYS = 10_000          #: dict entries over the whole pickle (bounds ha
 MAX_DEPTH = 32                  #: nesting of containers in the result
 MAX_ITEMS = 1_000_000           #: values in the result, counting a shared value at each use
 MAX_NDIM = 32                   #: dimensions of one array
+MAX_AMPLIFICATION = 4           #: bytes built per byte of pickle (memo references included) ...
+BUDGET_SLACK = 2**20            #: ... plus this much, so tiny files may share small arrays
 #: dtype strings a pickle may build (numpy pickles ``dtype('f4', False, True)``).
 NUMERIC_DTYPES = frozenset({"b1", "i1", "i2", "i4", "i8", "u1", "u2", "u4", "u8",
                             "f2", "f4", "f8", "c8", "c16"})
@@ -64,6 +73,40 @@ _short.maxlong = 40
 
 class _Refused(Exception):
     """Raised inside the unpickler; ``loads`` turns it into an UnsafePickleError naming the file."""
+
+
+class _OverBudget(Exception):
+    """Raised when the file builds more than its budget; ``loads`` makes it a DataError."""
+
+
+class _Budget:
+    """The bytes one ``loads`` may still build; ``spend`` refuses before the allocation."""
+
+    def __init__(self, file_bytes: int):
+        self.file_bytes = file_bytes
+        self.limit = MAX_AMPLIFICATION * file_bytes + BUDGET_SLACK
+        self.spent = 0
+
+    def spend(self, n: int) -> None:
+        self.spent += n
+        if self.spent > self.limit:
+            raise _OverBudget(
+                f"expected a pickle that builds at most {self.limit} bytes ({MAX_AMPLIFICATION} "
+                f"x its {self.file_bytes} bytes + {BUDGET_SLACK}, each reference to a shared "
+                f"value counted), found {self.spent} bytes or more")
+
+
+#: The budget of the ``loads`` running in this thread (the stand-ins are plain functions).
+_BUDGET: contextvars.ContextVar[_Budget] = contextvars.ContextVar("safe_pickle_budget")
+
+
+def _nbytes(value) -> int:
+    """The memory one more reference to a leaf value costs whoever copies the result."""
+    if isinstance(value, (bytes, bytearray, np.ndarray, np.generic)):
+        return value.nbytes if hasattr(value, "nbytes") else len(value)
+    if isinstance(value, str):
+        return len(value)
+    return 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -136,6 +179,7 @@ def _array_from_bytes(data, dtype: np.dtype, shape: tuple, order: str, where: st
                        f"{count * dtype.itemsize} bytes of data, the pickle holds {len(data)}")
     if count == 0:
         return np.zeros(shape, dtype)
+    _BUDGET.get().spend(len(data))                  # the copy below (or astype's, if swapped)
     flat = np.frombuffer(data, dtype=dtype, count=count)
     return flat.reshape(shape, order=order).copy(order="K")
 
@@ -171,7 +215,10 @@ class _PendingArray:
         dt = _dtype_of(dtype, where)
         array = _array_from_bytes(data, dt, _shape_of(shape, where), "F" if fortran else "C",
                                   where)
-        self.array = array if dt.isnative else array.astype(dt.newbyteorder("="))  # as numpy
+        if not dt.isnative:
+            _BUDGET.get().spend(array.nbytes)
+            array = array.astype(dt.newbyteorder("="))  # as numpy
+        self.array = array
 
 
 def _std_reconstruct(subtype, shape, typecode):
@@ -312,11 +359,19 @@ def _check_opcodes(data: bytes) -> None:
 
 
 class _Resolver:
-    """Replace stand-ins by numpy values, rebuild containers, bound nesting and size."""
+    """Replace stand-ins by numpy values, rebuild containers, bound nesting and size.
 
-    def __init__(self):
+    A value the pickle shares (memo references) is built once but counted at each use: its
+    items against ``MAX_ITEMS``, its bytes against the file's budget (after the first use, whose
+    bytes were counted when the array was copied out of the pickle, or are the file's own).
+    """
+
+    def __init__(self, budget: _Budget):
         self.items = 0
-        self.done: dict[int, tuple] = {}            # id -> (value, items, height)
+        self.budget = budget
+        self.bytes = 0                              # bytes of the leaves resolved so far
+        self.done: dict[int, tuple] = {}            # id -> (value, items, height, bytes)
+        self.leaves: set[int] = set()               # ids of leaves with bytes met once
         self.active: set[int] = set()
 
     def resolve(self, obj, depth: int = 0):
@@ -324,20 +379,28 @@ class _Resolver:
             raise _Refused(f"containers nested deeper than {MAX_DEPTH}")
         if isinstance(obj, _SCALAR_KEYS + (bytearray, np.ndarray, np.generic)):
             self._count(1)
+            size = _nbytes(obj)
+            if size:
+                self.bytes += size
+                if id(obj) in self.leaves:          # the pickle's objects outlive this pass
+                    self.budget.spend(size)
+                self.leaves.add(id(obj))
             return obj
         if id(obj) in self.done:                    # shared: count it again, build it once
-            value, items, height = self.done[id(obj)]
+            value, items, height, size = self.done[id(obj)]
             if depth + height > MAX_DEPTH:
                 raise _Refused(f"containers nested deeper than {MAX_DEPTH}")
             self._count(items)
+            self.bytes += size
+            self.budget.spend(size)
             return value
         if id(obj) in self.active:
             raise _Refused("a container that contains itself")
-        before = self.items
+        before, bytes_before = self.items, self.bytes
         self.active.add(id(obj))
         value, height = self._build(obj, depth)
         self.active.discard(id(obj))
-        self.done[id(obj)] = (value, self.items - before, height)
+        self.done[id(obj)] = (value, self.items - before, height, self.bytes - bytes_before)
         return value
 
     def _build(self, obj, depth):
@@ -347,6 +410,7 @@ class _Resolver:
         if isinstance(obj, _PendingArray):
             if obj.array is None:
                 raise _Refused("an array without its state (no BUILD)")
+            self.bytes += obj.array.nbytes          # spent when it was built; again at reuse
             return obj.array, 0
         if type(obj) in (list, tuple):
             parts = [self.resolve(x, depth + 1) for x in obj]
@@ -367,10 +431,14 @@ class _Resolver:
 
 def loads(data: bytes, source: str = "<bytes>"):
     """Unpickle ``data`` with the allow-list. ``source`` names the file in error messages."""
+    budget = _Budget(len(data))
+    token = _BUDGET.set(budget)
     try:
         _check_opcodes(data)
         obj = _RestrictedUnpickler(io.BytesIO(data)).load()
-        return _Resolver().resolve(obj)
+        return _Resolver(budget).resolve(obj)
+    except _OverBudget as e:
+        raise DataError(f"{source}: {e}") from None
     except _Refused as e:
         raise UnsafePickleError(
             f"{source}: refused to load: {e}; expected only numeric numpy arrays and plain "
@@ -380,6 +448,8 @@ def loads(data: bytes, source: str = "<bytes>"):
     except Exception as e:  # truncated, not a pickle, bad opcode, ...
         raise DataError(f"{source}: expected a pickle of numpy arrays, found unreadable data "
                         f"({type(e).__name__}: {_short.repr(str(e))[1:-1]})") from None
+    finally:
+        _BUDGET.reset(token)
 
 
 def load(path):
