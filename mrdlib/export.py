@@ -27,7 +27,7 @@ import numpy as np
 from . import rotations as rot
 from .errors import DataError
 from .io_utils import atomic_path
-from .motion import MODEL_FPS, N_JOINTS, Motion, frame_blocks
+from .motion import MODEL_FPS, N_JOINTS, Motion, check_axis_angle, frame_blocks
 from .skeleton import SMPL24
 
 #: BVH rotation channel order (intrinsic): L = Rz Rx Ry.
@@ -209,6 +209,7 @@ def read_edge_pickle(path, *, fps: float = EDGE_FPS) -> Motion:
     check_finite(f"{path}: smpl_poses", poses)
     check_finite(f"{path}: smpl_trans", trans)
     poses = poses.reshape(-1, N_JOINTS, 3)
+    check_axis_angle(f"{path}: smpl_poses", poses)
     back = Y_UP_TO_Z_UP.T                                   # z-up -> y-up (the inverse rotation)
     poses[:, 0] = rot.matrix_to_axis_angle(back @ rot.axis_angle_to_matrix(poses[:, 0]))
     root = trans @ back.T

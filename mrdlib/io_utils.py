@@ -284,3 +284,32 @@ def staged_folder(folder, *, check=None):
         raise
     finally:
         _unlock(lock)
+
+
+def check_regular_file(path, what: str) -> str:
+    """``path`` (as a str) when it names a regular file (through symlinks); else ``DataError``
+    naming it, ``what`` was expected and what is there instead: nothing, a directory, a device
+    (``/dev/zero`` would never end), a FIFO (would wait for a writer), a socket, a symlink loop.
+    One ``stat``: nothing is opened. A name starting with ``-`` is a file like any other."""
+    import errno
+    import stat
+
+    from .errors import DataError
+
+    path = os.fspath(path)
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise DataError(f"{path}: expected {what}, found nothing (file not found)") from None
+    except OSError as e:
+        found = {errno.ELOOP: "a symlink loop", errno.ENOTDIR: "a path through a file",
+                 errno.EACCES: "a path it may not read", errno.ENAMETOOLONG: "too long a name"}
+        raise DataError(f"{path}: expected {what}, found "
+                        f"{found.get(e.errno, e.strerror or type(e).__name__)}") from None
+    if stat.S_ISREG(mode):
+        return path
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+             (stat.S_ISSOCK, "a socket"))
+    found = next((name for test, name in kinds if test(mode)), "not a regular file")
+    raise DataError(f"{path}: expected {what}, found {found}")

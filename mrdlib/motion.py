@@ -29,6 +29,10 @@ ROT_SLICE = slice(7, 7 + 6 * N_JOINTS)
 MOTION_DIM = 4 + 3 + 6 * N_JOINTS  # 151
 CONTACT_SPEED = 0.3  # m/s; EDGE's 0.01 m per 30 fps frame
 MODEL_FPS = 30
+#: Most frames ``Motion.resample`` makes (about 0.6 KiB each, 0.6 GiB in all): 4.6 hours at 60 fps,
+#: 69 minutes at 240 fps (audio is capped at 30). More, as from a rate of 1e7 fps or a motion at
+#: 1e-308 fps, is a DataError instead of a MemoryError or an OverflowError.
+MAX_RESAMPLE_FRAMES = 1_000_000
 
 
 
@@ -67,6 +71,7 @@ class Motion:
         if not isinstance(self.meta, dict):
             raise DataError(f"Motion.meta: expected a dict, found {describe(self.meta)}")
         check_finite("Motion.rotations", self.rotations)
+        check_axis_angle("Motion.rotations", self.rotations)
         check_finite("Motion.root", self.root)
 
     # ---- basic views -------------------------------------------------------------------------
@@ -161,7 +166,12 @@ class Motion:
             return self.copy()
         if len(self) == 0:
             return Motion(self.rotations.copy(), self.root.copy(), fps, dict(self.meta))
-        n_out = max(1, int(round(len(self) * fps / self.fps)))
+        frames = len(self) * fps / self.fps             # inf for 2 frames at fps 1e-308
+        if not frames <= MAX_RESAMPLE_FRAMES:
+            raise DataError(f"Motion.resample fps: expected a frame rate giving at most "
+                            f"{MAX_RESAMPLE_FRAMES} frames ({len(self)} frames at "
+                            f"{self.fps:g} fps), found {fps!r} fps, giving {frames:.4g} frames")
+        n_out = max(1, int(round(frames)))
         t = np.arange(n_out) / fps * self.fps           # in input frames
         t = np.clip(t, 0, len(self) - 1)
         i0 = np.floor(t).astype(int)
@@ -312,6 +322,20 @@ class MotionNormalizer:
             raise DataError(f"{path}: expected a JSON normaliser, "
                             f"found invalid JSON ({e})") from None
         return cls.from_state_dict(state)
+
+
+def check_axis_angle(name: str, aa) -> None:
+    """DataError naming ``name`` unless every axis-angle vector of the finite float array ``aa``
+    has a norm that is finite in float64 (below about 1e154 rad): a larger one overflows every
+    conversion (to matrices, quaternions, 6D), far from the file or argument it came from."""
+    if aa.size == 0:
+        return
+    with np.errstate(over="ignore"):
+        largest = np.einsum("...i,...i->...", aa, aa).max()
+    if not np.isfinite(largest):
+        raise DataError(f"{name}: expected axis-angle vectors of finite norm (below about "
+                        f"1e154 rad), found a norm that overflows (largest |entry| "
+                        f"{np.abs(aa).max():.3g})")
 
 
 def frame_blocks(n_frames: int):

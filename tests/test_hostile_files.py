@@ -23,8 +23,10 @@ import soundfile as sf
 
 from mrdlib import audio as A
 from mrdlib import export
+from mrdlib import motion as motion_module
 from mrdlib.data import aistpp, finedance, safe_pickle
 from mrdlib.errors import AudioError, DataError, TruncatedAudioWarning, UnsafePickleError
+from mrdlib.motion import Motion
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STUB_MOTIONS = os.path.join(ROOT, "data_stubs", "aistpp", "motions")
@@ -610,6 +612,100 @@ def test_finedance_loads_with_allow_pickle_false(tmp_path, monkeypatch):
     monkeypatch.setattr(finedance.np, "load", spy)
     finedance.load_motion(_npy(tmp_path, np.zeros((2, 315), np.float32)))
     assert calls and all(c.get("allow_pickle") is False for c in calls)
+
+
+AA_OVERFLOW = ("expected axis-angle vectors of finite norm (below about 1e154 rad), found a norm "
+               "that overflows (largest |entry| 1e+200)")
+
+
+@pytest.mark.parametrize("kind", ["aistpp", "edge", "finedance"])
+def test_a_rotation_that_overflows_names_the_file(tmp_path, kind):
+    poses = np.zeros((2, 72))
+    poses[1, 7] = 1e200                     # finite, but its squared norm is inf
+    if kind == "finedance":
+        array = np.zeros((2, 315))
+        array[1, 3 + 6 * 5] = 1e300
+        path, load = _npy(tmp_path, array), finedance.load_motion
+        expected = (f"{path}: the 6D rotations (columns 3-314): rotation_6d_to_matrix: d6: "
+                    f"expected two 3-vectors of finite norm, found norms from 0 to inf (largest "
+                    f"|entry| 1e+300)")
+    else:
+        content = {"smpl_poses": poses, "smpl_trans": GOOD_TRANS}
+        path = _pkl(tmp_path, {**content, "full_pose": 0} if kind == "edge" else content)
+        load = export.read_edge_pickle if kind == "edge" else aistpp.load_motion
+        expected = f"{path}: smpl_poses: {AA_OVERFLOW}"
+    with pytest.raises(DataError) as e:
+        load(path)
+    assert str(e.value) == expected
+
+
+def test_a_motion_refuses_rotations_that_overflow():
+    rotations = np.zeros((2, 24, 3))
+    rotations[1, 2, 0] = -1e200
+    with pytest.raises(DataError) as e:
+        Motion(rotations, np.zeros((2, 3)), 30)
+    assert str(e.value) == f"Motion.rotations: {AA_OVERFLOW}"
+    rotations[1, 2, 0] = 1e150                      # squared: 1e300, still finite
+    assert Motion(rotations, np.zeros((2, 3)), 30).rotations[1, 2, 0] == 1e150
+
+
+@pytest.mark.parametrize("frames, fps, rate, found", [
+    (2, 1e-308, 30, "30 fps, giving inf frames"),
+    (100, 30, 1e7, "10000000.0 fps, giving 3.333e+07 frames"),
+    (1, 1e-300, 1e300, "1e+300 fps, giving inf frames"),
+])
+def test_resample_refuses_rates_that_make_too_many_frames(frames, fps, rate, found):
+    m = Motion(np.zeros((frames, 24, 3)), np.zeros((frames, 3)), fps)
+    with pytest.raises(DataError) as e:
+        m.resample(rate)
+    assert str(e.value) == (f"Motion.resample fps: expected a frame rate giving at most 1000000 "
+                            f"frames ({frames} frames at {fps:g} fps), found {found}")
+
+
+def test_resample_makes_up_to_its_frame_limit(monkeypatch):
+    monkeypatch.setattr(motion_module, "MAX_RESAMPLE_FRAMES", 20)
+    m = Motion(np.zeros((10, 24, 3)), np.zeros((10, 3)), 30)
+    assert len(m.resample(60)) == 20
+    with pytest.raises(DataError, match=r"giving at most 20 frames .* found 63 fps, giving 21 "):
+        m.resample(63)
+
+
+def _special_files(tmp_path, ext):
+    """Names ending in ``ext`` for things that are not regular files, with what is there."""
+    fifo = tmp_path / f"fifo{ext}"
+    os.mkfifo(fifo)
+    (tmp_path / f"zero{ext}").symlink_to("/dev/zero")
+    (tmp_path / f"random{ext}").symlink_to("/dev/urandom")
+    (tmp_path / f"loop{ext}").symlink_to(tmp_path / f"loop{ext}")
+    (tmp_path / f"dir{ext}").mkdir()
+    return [(fifo, "a FIFO (named pipe)"), (tmp_path / f"zero{ext}", "a character device"),
+            (tmp_path / f"random{ext}", "a character device"),
+            (tmp_path / f"loop{ext}", "a symlink loop"), (tmp_path / f"dir{ext}", "a directory"),
+            (tmp_path / f"none{ext}", "nothing (file not found)")]
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("load, ext, what", [
+    (aistpp.load_motion, ".pkl", "a pickle file"),
+    (export.read_edge_pickle, ".pkl", "a pickle file"),
+    (safe_pickle.load, ".pkl", "a pickle file"),
+    (finedance.load_motion, ".npy", "a FineDance motion file"),
+], ids=["aistpp", "edge", "pickle", "finedance"])
+def test_only_regular_files_are_read_as_motion(tmp_path, load, ext, what):
+    for path, found in _special_files(tmp_path, ext):
+        with pytest.raises(DataError) as e:
+            load(path)
+        assert str(e.value) == f"{path}: expected {what}, found {found}"
+
+
+def test_a_motion_file_named_like_an_option_is_a_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _pkl(tmp_path, {"smpl_poses": np.zeros((2, 72)), "smpl_trans": GOOD_TRANS}, "-m.pkl")
+    _npy(tmp_path, np.zeros((2, 315)), "-m.npy")
+    assert len(aistpp.load_motion("-m.pkl")) == 2
+    assert aistpp.load_motion("-m.pkl").meta["source"] == "-m.pkl"
+    assert len(finedance.load_motion("-m.npy")) == 2
+    assert sorted(safe_pickle.load("-m.pkl")) == ["smpl_poses", "smpl_trans"]
 
 
 # ------------------------------------------------------------------ audio

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, check_finite, describe_keys, real_array
-from ..io_utils import atomic_write_bytes
-from ..motion import N_JOINTS, Motion
+from ..io_utils import atomic_write_bytes, check_regular_file
+from ..motion import N_JOINTS, Motion, check_axis_angle
 from . import safe_pickle
 
 FPS = 60
@@ -63,6 +63,7 @@ def load_motion(path) -> Motion:
         raise DataError(f"{path}: smpl_scaling: expected one positive number, "
                         f"found {scaling[:4].tolist()}{' ...' if scaling.size > 4 else ''}")
     check_finite(f"{path}: smpl_poses", poses)
+    check_axis_angle(f"{path}: smpl_poses", poses.reshape(-1, N_JOINTS, 3))
     check_finite(f"{path}: smpl_trans", trans)
     with np.errstate(over="ignore"):
         root = trans / scaling[0]
@@ -108,8 +109,7 @@ def music_path(seq_name: str, root) -> str:
 
 
 def _read_lines(path) -> list[str]:
-    if not os.path.isfile(path):
-        raise DataError(f"{path}: file not found")
+    check_regular_file(path, "a text file of sequence names")
     with open(path) as f:
         return [ln.strip() for ln in f if ln.strip() and not ln.startswith("#")]
 

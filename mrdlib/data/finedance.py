@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..errors import DataError, check_finite
-from ..io_utils import atomic_path
+from ..io_utils import atomic_path, check_regular_file
 from ..motion import N_JOINTS, Motion
 
 FPS = 30
@@ -71,10 +71,7 @@ def load_motion(path) -> Motion:
     if not path.endswith(".npy"):
         raise DataError(f"{path}: expected a FineDance motion (.npy), found "
                         f"{os.path.splitext(path)[1] or 'no extension'}")
-    if os.path.isdir(path):
-        raise DataError(f"{path}: expected a FineDance motion file, found a directory")
-    if not os.path.isfile(path):
-        raise DataError(f"{path}: file not found")
+    check_regular_file(path, "a FineDance motion file")  # not a device, FIFO or folder
     a = _read_npy(path)
     if len(a) == 0:
         raise DataError(f"{path}: expected at least one frame, found an empty sequence")
@@ -82,7 +79,10 @@ def load_motion(path) -> Motion:
     a = a.astype(np.float64)
     six = a[:, 3:].reshape(len(a), N_FINEDANCE_JOINTS, 6)[:, :N_BODY]
     aa = np.zeros((len(a), N_JOINTS, 3))
-    aa[:, :N_BODY] = rot.matrix_to_axis_angle(rot.rotation_6d_to_matrix(six))
+    try:                                    # 6D rows whose norm overflows (values near 1e300)
+        aa[:, :N_BODY] = rot.matrix_to_axis_angle(rot.rotation_6d_to_matrix(six))
+    except DataError as e:
+        raise DataError(f"{path}: the 6D rotations (columns 3-314): {e}") from None
     name = os.path.splitext(os.path.basename(path))[0]
     return Motion(aa, a[:, :3], FPS, meta={"source": path, "name": name, "format": "finedance"})
 

@@ -36,6 +36,7 @@ import reprlib
 import numpy as np
 
 from ..errors import DataError, MrdError, UnsafePickleError
+from ..io_utils import check_regular_file
 
 MAX_FILE_BYTES = 512 * 2**20    #: bigger files are refused before they are read
 MAX_OPCODES = 1_000_000         #: opcodes in one pickle (AIST++ motion files hold about 50)
@@ -454,11 +455,7 @@ def loads(data: bytes, source: str = "<bytes>"):
 
 def load(path):
     """Load the pickle at ``path`` safely (see module docstring)."""
-    path = os.fspath(path)
-    if os.path.isdir(path):
-        raise DataError(f"{path}: expected a pickle file, found a directory")
-    if not os.path.isfile(path):
-        raise DataError(f"{path}: file not found")
+    path = check_regular_file(path, "a pickle file")    # not a device, FIFO or folder
     size = os.path.getsize(path)
     if size > MAX_FILE_BYTES:
         raise DataError(f"{path}: expected a pickle of at most {MAX_FILE_BYTES} bytes, "
