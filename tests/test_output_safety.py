@@ -3,7 +3,7 @@
 `mrd generate`/`mrd demo`/`MotionRAGDiff.save` write into a temporary sibling folder and swap it
 in at the end: an interrupt, a kill, a full disk or a read-only folder leaves the previous output
 as it was (all of it), no temporary files and no new folder; a folder holding anything mrd did not
-write is refused. A model folder's manifest is signed, lists every file and matches the profile.
+write is refused. A model folder's manifest has a checksum, lists every file and matches the profile.
 
 Subprocess runs use a saved model folder (`--model`), so they do not depend on the zoo cache."""
 import contextlib
@@ -415,16 +415,16 @@ def _edit_manifest(folder, change, sign=True):
     m = json.loads(path.read_text())
     change(m)
     if sign:
-        m["signature"] = mf.signature(m)
+        m["signature"] = mf.checksum(m)
     path.write_text(json.dumps(m))
 
 
 def test_an_edited_manifest_is_refused(model, tmp_path):
     bad = _copy(model, tmp_path)
     _edit_manifest(bad, lambda m: m.update(profile="paper"), sign=False)
-    with pytest.raises(ModelError, match="signature does not match"):
+    with pytest.raises(ModelError, match="checksum does not match"):
         MotionRAGDiff.load(bad)
-    _edit_manifest(bad, lambda m: None)               # re-signed: the settings still disagree
+    _edit_manifest(bad, lambda m: None)               # checksum recomputed: settings still differ
     with pytest.raises(ModelError, match="other settings of profile 'paper'"):
         MotionRAGDiff.load(bad)
 
@@ -451,8 +451,9 @@ def test_every_file_is_listed_and_checked(model, tmp_path, song):
     assert not (tmp_path / "o").exists()
 
 
-#: case -> (how the manifest is spoilt, what the error says); dicts are re-signed, so each check
-#: is reached by itself (the signature would refuse any of them otherwise).
+#: case -> (how the manifest is spoilt, what the error says); dicts get their checksum
+#: recomputed, so each check is reached by itself (the checksum would refuse any of them
+#: otherwise).
 BAD_MANIFESTS = {
     "a list": (lambda m: [], "expected a JSON object, found a corrupted manifest (list)"),
     "missing files": (lambda m: {k: v for k, v in m.items() if k != "files"},
@@ -479,7 +480,7 @@ def test_malformed_manifest_is_one_model_error(model, tmp_path, case):
     spoil, says = BAD_MANIFESTS[case]
     new = spoil(json.loads((bad / "manifest.json").read_text()))
     if isinstance(new, dict) and "signature" in new:
-        new["signature"] = mf.signature(new)
+        new["signature"] = mf.checksum(new)
     (bad / "manifest.json").write_text(json.dumps(new))
     with pytest.raises(ModelError) as e:
         MotionRAGDiff.load(bad)

@@ -1,8 +1,11 @@
 """A folder of model artefacts with a manifest: versions, profile, data fingerprint, checksums.
 
 ``write_manifest(folder, files, profile=..., data_fingerprint=...)`` records the SHA-256 of every
-artefact and signs the manifest (``signature``: the SHA-256 of its canonical JSON without that
-field; it detects edits and corruption, it is no protection against someone who recomputes it).
+artefact and a checksum of the manifest itself: the SHA-256 of its canonical JSON without that
+field. There is no key: the checksum catches accidents (a truncated copy, a hand edit, a disk
+error), not anyone who edits a folder and recomputes it in a few lines. What protects against a
+forged folder is that loading it validates its contents (configs, shapes against the weights)
+and runs nothing from it: it can give a wrong model or a one-line ``ModelError``, never run code.
 ``verify_manifest(folder, profile=None, data_fingerprint=None, required=())`` refuses
 (``ModelError``, one line) a malformed or edited manifest, a listed file missing or changed, a
 file in the folder that the manifest does not list, a required artefact not listed, or a folder
@@ -22,12 +25,15 @@ from ..io_utils import atomic_write_text, fingerprint_arrays, sha256_file  # noq
 
 MANIFEST = "manifest.json"
 FORMAT_VERSION = 2
-SIGNATURE = "signature"
+#: The manifest's key for its checksum. Still named "signature" (its name in format 2) so that
+#: folders saved before, and the shipped course models, keep loading; it is a checksum, not keyed.
+CHECKSUM_KEY = "signature"
+SIGNATURE = CHECKSUM_KEY                #: the old name of ``CHECKSUM_KEY``
 #: key -> (type, what) of what a manifest must hold.
 REQUIRED_KEYS = {"format": (int, "an integer"), "versions": (dict, "a dict"),
                  "profile": (str, "a profile name"), "data_fingerprint": (str, "a string"),
                  "files": (dict, "a dict of file name -> SHA-256"),
-                 SIGNATURE: (str, "a SHA-256 hex string")}
+                 CHECKSUM_KEY: (str, "a SHA-256 hex string (the manifest's checksum)")}
 _HEX64 = re.compile(r"[0-9a-f]{64}\Z")
 
 
@@ -40,12 +46,15 @@ def versions() -> dict:
             "torch": torch.__version__}
 
 
-def signature(manifest: dict) -> str:
-    """SHA-256 of the canonical JSON (sorted keys, no spaces) of ``manifest`` less its
-    ``signature``."""
-    body = {k: v for k, v in manifest.items() if k != SIGNATURE}
+def checksum(manifest: dict) -> str:
+    """SHA-256 of the canonical JSON (sorted keys, no spaces) of ``manifest`` less its checksum
+    (``CHECKSUM_KEY``). Anyone can recompute it: it detects accidents, not forgery."""
+    body = {k: v for k, v in manifest.items() if k != CHECKSUM_KEY}
     text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+signature = checksum                    #: the old name of ``checksum``
 
 
 def profile_settings(profile) -> dict:
@@ -70,7 +79,8 @@ def folder_files(folder) -> list:
 
 def write_manifest(folder, files, *, profile: str, data_fingerprint: str,
                    extra: dict | None = None) -> dict:
-    """Write ``folder/manifest.json`` for ``files`` (names relative to ``folder``), signed."""
+    """Write ``folder/manifest.json`` for ``files`` (names relative to ``folder``) with its
+    checksum."""
     folder = os.fspath(folder)
     entries = {}
     for name in sorted(files):
@@ -81,7 +91,7 @@ def write_manifest(folder, files, *, profile: str, data_fingerprint: str,
         entries[name] = sha256_file(path)
     manifest = {"format": FORMAT_VERSION, "versions": versions(), "profile": profile,
                 "data_fingerprint": data_fingerprint, "files": entries, **(extra or {})}
-    manifest[SIGNATURE] = signature(manifest)
+    manifest[CHECKSUM_KEY] = checksum(manifest)
     atomic_write_text(os.path.join(folder, MANIFEST), json.dumps(manifest, indent=2) + "\n")
     return manifest
 
@@ -126,7 +136,7 @@ def read_manifest(folder) -> dict:
 
 def verify_manifest(folder, *, profile: str | None = None, data_fingerprint: str | None = None,
                     required=()) -> dict:
-    """The manifest of ``folder`` after checking its signature, profile/data (if given), that
+    """The manifest of ``folder`` after checking its checksum, profile/data (if given), that
     every ``required`` artefact is listed, every listed file is whole, and nothing else is there."""
     folder = os.fspath(folder)
     m = read_manifest(folder)
@@ -134,8 +144,8 @@ def verify_manifest(folder, *, profile: str | None = None, data_fingerprint: str
     if m["format"] != FORMAT_VERSION:
         raise ModelError(f"{folder}: expected manifest format {FORMAT_VERSION}, found "
                          f"{m['format']!r} (save the model again with this mrdlib)")
-    if m[SIGNATURE] != signature(m):
-        raise ModelError(f"{mpath}: its signature does not match its content (the manifest was "
+    if m[CHECKSUM_KEY] != checksum(m):
+        raise ModelError(f"{mpath}: its checksum does not match its content (the manifest was "
                          f"edited or corrupted after saving)")
     if profile is not None and m["profile"] != profile:
         raise ModelError(f"{folder}: made for profile {m['profile']!r}, but {profile!r} was "
@@ -194,14 +204,14 @@ def check_replaceable(folder, known=()) -> None:
 
 
 def annotate_manifest(folder, **extra) -> dict:
-    """Add ``extra`` keys (JSON values; not the required ones) to a verified manifest and sign it
-    again: what a model folder was built from (dataset, music features). Returns the manifest."""
+    """Add ``extra`` keys (JSON values; not the required ones) to a verified manifest and update
+    its checksum: what a model folder was built from (dataset, music features). Returns the manifest."""
     folder = os.fspath(folder)
     m = verify_manifest(folder)
     clash = sorted(set(extra) & set(REQUIRED_KEYS))
     if clash:
         raise ModelError(f"{folder}: annotate_manifest may not change {', '.join(clash)}")
     m.update(json.loads(json.dumps(extra)))
-    m[SIGNATURE] = signature(m)
+    m[CHECKSUM_KEY] = checksum(m)
     atomic_write_text(os.path.join(folder, MANIFEST), json.dumps(m, indent=2) + "\n")
     return m

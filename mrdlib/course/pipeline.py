@@ -113,7 +113,7 @@ class MotionRAGDiff:
 
     # ---- persistence --------------------------------------------------------------------------
     def save(self, folder) -> str:
-        """Write every artefact under ``folder`` plus a signed ``manifest.json``; returns the
+        """Write every artefact under ``folder`` plus a ``manifest.json`` (checksums); returns the
         folder. Written into a temporary sibling ``.NAME.tmp-*`` and swapped in whole, so a
         failure or a kill leaves the previous folder as it was. Replaces only an empty folder or
         a model folder holding just what its manifest lists (else ``ModelError``)."""
@@ -141,7 +141,7 @@ class MotionRAGDiff:
 
     @classmethod
     def load(cls, folder, *, profile=None) -> "MotionRAGDiff":
-        """Inverse of ``save``; refuses (``ModelError``) a folder whose manifest, signature,
+        """Inverse of ``save``; refuses (``ModelError``) a folder whose manifest, its checksum,
         checksums or file list do not match, and a ``profile`` (name or ``Profile``) other than
         the one it was saved with (its name and every setting)."""
         from ..contrastive import ContrastiveModel
