@@ -3,7 +3,8 @@
 `mrd generate`/`mrd demo`/`MotionRAGDiff.save` write into a temporary sibling folder and swap it
 in at the end: an interrupt, a kill, a full disk or a read-only folder leaves the previous output
 as it was (all of it), no temporary files and no new folder; a folder holding anything mrd did not
-write is refused. A model folder's manifest has a checksum, lists every file and matches the profile.
+write is refused. A model folder's manifest has a checksum, lists every file and matches the
+profile.
 
 Subprocess runs use a saved model folder (`--model`), so they do not depend on the zoo cache."""
 import contextlib

@@ -205,7 +205,8 @@ def check_replaceable(folder, known=()) -> None:
 
 def annotate_manifest(folder, **extra) -> dict:
     """Add ``extra`` keys (JSON values; not the required ones) to a verified manifest and update
-    its checksum: what a model folder was built from (dataset, music features). Returns the manifest."""
+    its checksum: what a model folder was built from (dataset, music features). Returns the
+    manifest."""
     folder = os.fspath(folder)
     m = verify_manifest(folder)
     clash = sorted(set(extra) & set(REQUIRED_KEYS))
