@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import torch
 import torch.nn as nn
 
+from ..config_check import check_config, check_model_size
 from ..errors import ModelError
 from ..model_folder import CONFIG_FILE, WEIGHTS_FILE, read_model_folder, save_model_folder
 from .loss import INIT_LOGIT_SCALE
@@ -144,8 +145,13 @@ class ContrastiveModel(nn.Module):
         if not isinstance(saved.get("config"), dict):
             raise ModelError(f"{cpath}: expected a 'config' object, found "
                              f"{type(saved.get('config')).__name__}")
+        check_config(ContrastiveConfig, saved["config"], cpath)    # types and ranges first
         try:
-            model = cls(ContrastiveConfig.from_dict(saved["config"]))
+            config = ContrastiveConfig.from_dict(saved["config"])
+            check_model_size(lambda: cls(config), state, cpath, wpath)   # on the meta device
+            model = cls(config)
+        except ModelError:
+            raise
         except (KeyError, TypeError, ValueError) as e:
             raise ModelError(f"{cpath}: expected a contrastive model config, found an error "
                              f"({type(e).__name__}: {e})") from None

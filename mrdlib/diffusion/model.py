@@ -16,7 +16,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..errors import ModelError
+from ..config_check import check_config, check_model_size
+from ..errors import ModelError, describe
 from ..model_folder import CONFIG_FILE, WEIGHTS_FILE, read_model_folder, save_model_folder
 from ..motion import MotionNormalizer
 from .denoiser import Denoiser, DenoiserConfig
@@ -256,6 +257,21 @@ def _config_json(model: DiffusionModel, extra: dict | None = None) -> str:
     return json.dumps(_config_dict(model, extra), indent=1)
 
 
+def _check_normalizer(state, where: str) -> None:
+    """A saved normaliser: ``min``/``max`` lists of MOTION_DIM finite numbers, ``eps`` > 0."""
+    from ..motion import MOTION_DIM
+    for key in ("min", "max"):
+        v = state.get(key)
+        if not (isinstance(v, list) and len(v) == MOTION_DIM and all(
+                type(x) in (int, float) and np.isfinite(x) and abs(x) < 3e38 for x in v)):
+            raise ModelError(f"{where}: normalizer.{key}: expected a list of {MOTION_DIM} finite "
+                             f"float32 numbers, found {describe(v)}")
+    eps = state.get("eps", 1e-6)
+    if not (type(eps) in (int, float) and np.isfinite(eps) and 0 < eps < 1):
+        raise ModelError(f"{where}: normalizer.eps: expected a number in (0, 1), found "
+                         f"{describe(eps)}")
+
+
 def save_model(out_dir, model: DiffusionModel, extra: dict | None = None) -> None:
     """Weights (safetensors) + config JSON (the DiffusionConfig, the normaliser, ``extra``)."""
     save_model_folder(out_dir, model.state_dict(), _config_dict(model, extra))
@@ -266,12 +282,22 @@ def load_model(out_dir, *, candidate_encoder=None, music_embedder=None) -> Diffu
     mismatched)."""
     state, meta = read_model_folder(out_dir, "diffusion checkpoint")
     cfg_path, w_path = os.path.join(out_dir, CONFIG_FILE), os.path.join(out_dir, MODEL_FILE)
+    for key in ("diffusion", "normalizer"):
+        if not isinstance(meta.get(key), dict):
+            raise ModelError(f"{cfg_path}: expected a {key!r} object, found "
+                             f"{describe(meta.get(key))}")
+    check_config(DiffusionConfig, meta["diffusion"], cfg_path)     # types and ranges first
+    _check_normalizer(meta["normalizer"], cfg_path)
     try:
         cfg = DiffusionConfig.from_dict(meta["diffusion"])
         norm = MotionNormalizer.from_state_dict(meta["normalizer"])
     except (KeyError, TypeError, ValueError) as e:
         raise ModelError(f"{cfg_path}: expected a diffusion config JSON, found an error "
                          f"({type(e).__name__}: {e})") from None
+    if cfg.sample_steps > cfg.n_train_steps:
+        raise ModelError(f"{cfg_path}: diffusion.sample_steps: expected at most n_train_steps "
+                         f"({cfg.n_train_steps}), found {cfg.sample_steps}")
+    check_model_size(lambda: DiffusionModel(cfg, norm), state, cfg_path, w_path)  # meta device
     model = DiffusionModel(cfg, norm)
     missing, unexpected = model.load_state_dict(state, strict=False)
     if missing or unexpected:
