@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -128,31 +129,324 @@ class MotionGraph:
 
     @classmethod
     def load(cls, path) -> "MotionGraph":
-        """Inverse of ``save`` (``parent`` is not stored; ``stats_before`` is)."""
+        """Inverse of ``save`` (``parent`` is not stored; ``stats_before`` is).
+
+        Every file is checked before it is used, so that an edited, truncated or forged pair
+        gives one ``DataError`` line naming the file, what was expected and what was found: the
+        JSON's fields and types; the npz's zip directory (at most ``MAX_NPZ_MEMBERS`` entries,
+        stored or deflated, exactly the arrays ``save`` writes) and every member's declared size
+        and ``.npy`` header against a budget (``npz_budget``) *before* any array is read, so a
+        small file that would unpack to gigabytes is refused without allocating; then the arrays'
+        dtypes, shapes, lengths, index ranges, order and finiteness. Valid files load exactly as
+        before (the arrays as numpy reads them)."""
         path = os.fspath(path)
         base = path[:-4] if path.endswith(".npz") else path
         for p in (base + ".npz", base + ".json"):
             if not os.path.exists(p):
                 raise DataError(f"{p}: motion graph file not found (expected {base}.npz and .json "
                                 "written by MotionGraph.save)")
-        meta = json.loads(open(base + ".json").read())
-        if meta.get("format") != FORMAT:
-            raise DataError(f"{base}.json: expected format {FORMAT!r}, "
-                            f"found {meta.get('format')!r}")
-        with np.load(base + ".npz", allow_pickle=False) as z:
-            a = {k: z[k] for k in z.files}
+        meta = _read_meta(base + ".json")
+        a = _read_arrays(base + ".npz")
+        n_takes = _check_arrays(base + ".npz", a)
+        _check_meta(base + ".json", meta, n_takes)
         bounds = np.r_[0, np.cumsum(a["take_lengths"])]
-        takes = [Motion(a["take_rotations"][s:e], a["take_root"][s:e], meta["fps"],
-                        {"name": n}) for s, e, n in zip(bounds[:-1], bounds[1:], meta["names"])]
+        takes = []
+        for i, (s, e, n) in enumerate(zip(bounds[:-1], bounds[1:], meta["names"])):
+            try:
+                takes.append(Motion(a["take_rotations"][s:e], a["take_root"][s:e], meta["fps"],
+                                    {"name": n}))
+            except MrdError as err:
+                raise DataError(f"{base}.npz: take {i} ({n!r}, frames {s}..{e}): {err}") from None
         bank = ClipBank(takes=takes, take=a["take"], start=a["start"], stop=a["stop"],
                         head_pos=a["head_pos"], head_vel=a["head_vel"], tail_pos=a["tail_pos"],
                         tail_vel=a["tail_vel"], emb=a.get("emb"), segmentation=meta["segmentation"],
                         clip_len=int(meta["clip_len"]), names=tuple(meta["names"]))
         sb = meta.get("stats_before")
+        try:
+            config = _saved_config(meta["config"])
+        except MrdError as err:
+            raise DataError(f"{base}.json: config: {err}") from None
         return cls(bank, a["nodes"], Edges(a["src"], a["dst"], a["cost"], a["natural"]),
-                   _saved_config(meta["config"]), None,
+                   config, None,
                    None if sb is None
                    else GraphStats(**{**sb, "degree_hist": tuple(sb["degree_hist"])}))
+
+
+# ---- checking saved files ---------------------------------------------------------------------
+
+#: The arrays ``MotionGraph.save`` writes (``emb`` only when the bank has embeddings).
+NPZ_ARRAYS = ("take_rotations", "take_root", "take_lengths", "take", "start", "stop", "head_pos",
+              "head_vel", "tail_pos", "tail_vel", "nodes", "src", "dst", "cost", "natural")
+OPTIONAL_ARRAYS = ("emb",)
+#: The most zip entries a graph npz may list (it holds 16): the zip directory is read whole.
+MAX_NPZ_MEMBERS = 64
+#: The largest zip directory read (bytes): the 16 entries take about 1.5 KiB.
+MAX_NPZ_DIRECTORY = 64 << 10
+#: The largest graph .json read (bytes): the names of 100 000 takes take about 3 MB.
+MAX_JSON_BYTES = 64 << 20
+#: Budget of unpacked array bytes: ``NPZ_BUDGET_FLOOR + NPZ_BUDGET_RATIO * file size``. The course
+#: graph's arrays unpack to 2.5 times its npz (motion compresses little); a deflate bomb unpacks
+#: up to about 1000 times.
+NPZ_BUDGET_FLOOR = 64 << 20
+NPZ_BUDGET_RATIO = 32
+_SEGMENTATIONS = ("fixed", "beats")
+_STATS_INTS = ("n_nodes", "n_edges", "n_natural", "n_synthetic", "n_dead_ends")
+
+
+def npz_budget(file_size: int) -> int:
+    """The most bytes the arrays of a graph npz of ``file_size`` bytes may unpack to."""
+    return NPZ_BUDGET_FLOOR + NPZ_BUDGET_RATIO * int(file_size)
+
+
+def _read_meta(path: str) -> dict:
+    """The graph .json as a dict with the right format (DataError naming ``path``)."""
+    try:
+        size = os.path.getsize(path)
+        if size <= MAX_JSON_BYTES:
+            with open(path, "rb") as f:
+                text = f.read()
+    except OSError as e:
+        raise DataError(f"{path}: could not read the motion graph .json ({e.strerror})") from None
+    if size > MAX_JSON_BYTES:
+        raise DataError(f"{path}: expected a motion graph .json of at most {MAX_JSON_BYTES} "
+                        f"bytes, found {size} bytes")
+    try:
+        meta = json.loads(text.decode("utf-8"))
+    except (ValueError, RecursionError) as e:     # bad UTF-8 or JSON, an int of 5000 digits
+        raise DataError(f"{path}: expected the JSON written by MotionGraph.save, found a "
+                        f"corrupted file ({_one_line(e)})") from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{path}: expected a JSON object written by MotionGraph.save, found "
+                        f"{_short(meta)}")
+    if meta.get("format") != FORMAT:
+        raise DataError(f"{path}: expected format {FORMAT!r}, found {_short(meta.get('format'))}")
+    return meta
+
+
+def _one_line(e: BaseException) -> str:
+    """``Type: message`` of an exception on one line of at most 200 characters."""
+    kind = "zlib.error" if type(e).__name__ == "error" else type(e).__name__
+    text = kind + ": " + " ".join(str(e).split())
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return (text if len(text) <= 60 else text[:57] + "...") + f" ({type(value).__name__})"
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_real(x) -> bool:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:                          # an int beyond float range
+        return False
+
+
+def _check_meta(path: str, meta: dict, n_takes: int) -> None:
+    """Fields and types of the graph .json (its takes: ``n_takes`` in the npz)."""
+    def bad(key, expected, value):
+        return DataError(f"{path}: {key}: expected {expected}, found {_short(value)}")
+
+    names = meta.get("names")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise bad("names", "a list of take names (strings)", names)
+    if len(names) != n_takes:
+        raise DataError(f"{path}: names: expected one name per take of the npz ({n_takes}), "
+                        f"found {len(names)}")
+    fps = meta.get("fps")
+    if not _is_real(fps) or fps <= 0:
+        raise bad("fps", "a positive, finite frame rate", fps)
+    if meta.get("segmentation") not in _SEGMENTATIONS:
+        raise bad("segmentation", f"one of {_SEGMENTATIONS}", meta.get("segmentation"))
+    if not _is_int(meta.get("clip_len")) or meta["clip_len"] < 0:
+        raise bad("clip_len", "an integer >= 0 (frames)", meta.get("clip_len"))
+    config = meta.get("config")
+    if not isinstance(config, dict):
+        raise bad("config", "an object of GraphConfig fields", config)
+    defaults = {f.name: f.default for f in fields(GraphConfig)}
+    for key, value in config.items():
+        if key not in defaults:
+            raise DataError(f"{path}: config.{key}: expected a field of GraphConfig "
+                            f"({', '.join(defaults)}), found an unknown key")
+        d = defaults[key]
+        ok = (value is None or _is_int(value) if key == "max_successors"
+              else isinstance(value, bool) if isinstance(d, bool)
+              else isinstance(value, str) if isinstance(d, str)
+              else _is_int(value) if isinstance(d, int)
+              else _is_real(value))
+        if not ok:
+            kind = ("None or an integer" if key == "max_successors" else "true or false"
+                    if isinstance(d, bool) else "a string" if isinstance(d, str)
+                    else "an integer" if isinstance(d, int) else "a finite number")
+            raise bad(f"config.{key}", kind, value)
+    sb = meta.get("stats_before")
+    if sb is not None:
+        want = {f.name for f in fields(GraphStats)}
+        if not isinstance(sb, dict) or set(sb) != want:
+            raise bad("stats_before", f"null or an object of the fields {sorted(want)}", sb)
+        for key in _STATS_INTS:
+            if not _is_int(sb[key]) or sb[key] < 0:
+                raise bad(f"stats_before.{key}", "an integer >= 0", sb[key])
+        hist = sb["degree_hist"]
+        if not isinstance(hist, list) or not all(_is_int(h) and h >= 0 for h in hist):
+            raise bad("stats_before.degree_hist", "a list of integers >= 0", hist)
+        if not _is_real(sb["mean_out_degree"]) or sb["mean_out_degree"] < 0:
+            raise bad("stats_before.mean_out_degree", "a finite number >= 0",
+                      sb["mean_out_degree"])
+
+
+def _read_arrays(path: str) -> dict:
+    """The arrays of a graph npz, each member's zip entry and .npy header checked against the
+    budget before it is read (DataError naming ``path``)."""
+    import zipfile
+    import zlib
+
+    fmt = np.lib.format
+    try:
+        size = os.path.getsize(path)
+        budget, declared = npz_budget(size), 0
+        with open(path, "rb") as f:
+            end = zipfile._EndRecData(f)             # the end record: how big the directory is
+            if end is None:
+                raise zipfile.BadZipFile("no end of central directory record")
+            if (end[zipfile._ECD_ENTRIES_TOTAL] > MAX_NPZ_MEMBERS
+                    or end[zipfile._ECD_SIZE] > MAX_NPZ_DIRECTORY):
+                raise DataError(f"{path}: expected a zip of at most {MAX_NPZ_MEMBERS} arrays, "
+                                f"found a directory of {end[zipfile._ECD_ENTRIES_TOTAL]} entries "
+                                f"({end[zipfile._ECD_SIZE]} bytes)")
+        out = {}
+        with zipfile.ZipFile(path) as z:
+            infos = z.infolist()
+            names = [i.filename for i in infos]
+            allowed = {k + ".npy" for k in NPZ_ARRAYS + OPTIONAL_ARRAYS}
+            for name in names:
+                if name not in allowed or names.count(name) > 1:
+                    raise DataError(f"{path}: expected only the arrays MotionGraph.save writes "
+                                    f"({', '.join(NPZ_ARRAYS)}, emb), found "
+                                    f"{'a second' if name in allowed else 'an entry'} {name!r}")
+            missing = [k for k in NPZ_ARRAYS if k + ".npy" not in names]
+            if missing:
+                raise DataError(f"{path}: expected the arrays {', '.join(NPZ_ARRAYS)}, found "
+                                f"{', '.join(missing)} missing")
+            for info in infos:
+                if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                    raise DataError(f"{path}: {info.filename}: expected a stored or deflated "
+                                    f"entry (as numpy writes), found compression method "
+                                    f"{info.compress_type}")
+                declared += info.file_size
+            if declared > budget:
+                raise DataError(f"{path}: expected arrays of at most {budget} bytes unpacked "
+                                f"({NPZ_BUDGET_FLOOR >> 20} MiB + {NPZ_BUDGET_RATIO} x the "
+                                f"file's {size} bytes), found entries declaring {declared} bytes")
+            for info in infos:
+                key = info.filename[:-4]
+                with z.open(info) as f:
+                    version = fmt.read_magic(f)
+                    if version not in ((1, 0), (2, 0)):
+                        raise DataError(f"{path}: {info.filename}: expected .npy version 1.0 or "
+                                        f"2.0, found {version}")
+                    read_header = (fmt.read_array_header_1_0 if version == (1, 0)
+                                   else fmt.read_array_header_2_0)
+                    shape, fortran, dtype = read_header(f)
+                    offset = f.tell()
+                if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
+                    raise DataError(f"{path}: {info.filename}: expected a plain numeric array, "
+                                    f"found dtype {dtype}")
+                nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                if offset + nbytes != info.file_size:
+                    raise DataError(f"{path}: {info.filename}: expected its .npy header (shape "
+                                    f"{shape}, {dtype}: {nbytes} bytes) to match the entry's "
+                                    f"{info.file_size - offset} bytes of data, found a forged or "
+                                    f"corrupted header")
+                with z.open(info) as f:
+                    out[key] = fmt.read_array(f, allow_pickle=False)
+        return out
+    except MrdError:
+        raise
+    except OSError as e:
+        raise DataError(f"{path}: could not read the motion graph npz "
+                        f"({e.strerror or e})") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError,
+            RuntimeError) as e:
+        raise DataError(f"{path}: expected the npz (zip of .npy arrays) written by "
+                        f"MotionGraph.save, found a corrupted file ({_one_line(e)})") from None
+
+
+def _check_arrays(path: str, a: dict) -> int:
+    """Dtypes, shapes, lengths, index ranges, edge order and finiteness of a graph's arrays
+    (DataError naming ``path``); returns the number of takes."""
+    def bad(key, expected, found):
+        return DataError(f"{path}: {key}: expected {expected}, found {found}")
+
+    def kind(key, kinds, what):
+        x = a[key]
+        if x.dtype.kind not in kinds:
+            raise bad(key, what, f"dtype {x.dtype}")
+        if x.dtype.kind == "f" and not np.isfinite(x).all():
+            raise bad(key, "finite values", f"{int((~np.isfinite(x)).sum())} NaN/inf entries")
+        return x
+
+    def shape(key, want, what):
+        x = a[key]
+        if len(x.shape) != len(want) or any(w is not None and s != w
+                                            for s, w in zip(x.shape, want)):
+            shown = "(" + ", ".join("?" if w is None else str(w) for w in want) + (
+                ",)" if len(want) == 1 else ")")
+            raise bad(key, f"shape {shown} ({what})", f"shape {x.shape}")
+        return x
+
+    def in_range(key, lo, hi, what):
+        x = a[key]
+        if x.size and (x.min() < lo or x.max() >= hi):
+            raise bad(key, f"{what} in [{lo}, {hi})", f"values from {x.min()} to {x.max()}")
+
+    for key in ("take_rotations", "take_root", "head_pos", "head_vel", "tail_pos", "tail_vel",
+                "cost") + (("emb",) if "emb" in a else ()):
+        kind(key, "f", "a float array")
+    for key in ("take_lengths", "take", "start", "stop", "nodes", "src", "dst"):
+        kind(key, "iu", "an integer array")
+    kind("natural", "b", "a bool array")
+    frames = len(shape("take_rotations", (None, 24, 3), "frames x 24 joints x axis-angle"))
+    shape("take_root", (frames, 3), "one root per frame of take_rotations")
+    lengths = shape("take_lengths", (None,), "frames per take")
+    n_takes = len(lengths)
+    in_range("take_lengths", 0, frames + 1, "frame counts")
+    if int(lengths.sum()) != frames:
+        raise bad("take_lengths", f"frame counts summing to the {frames} frames of "
+                  "take_rotations", f"a sum of {int(lengths.sum())}")
+    n = len(shape("take", (None,), "the take of each clip"))
+    for key in ("start", "stop"):
+        shape(key, (n,), "one per clip")
+    in_range("take", 0, n_takes, "take indices")
+    if n:
+        length = lengths[a["take"]]
+        if not ((a["start"] >= 0) & (a["start"] < a["stop"]) & (a["stop"] <= length)).all():
+            raise bad("start, stop", "0 <= start < stop <= the frames of the clip's take",
+                      "a clip outside its take")
+    shape("head_pos", (n, 24, 3), "clips x joints x 3")
+    shape("head_vel", (n, 24, 3), "clips x joints x 3")
+    k = a["tail_pos"].shape[1] if a["tail_pos"].ndim == 4 else None
+    shape("tail_pos", (n, k, 24, 3), "clips x tail frames x joints x 3")
+    shape("tail_vel", (n, k, 24, 3), "clips x tail frames x joints x 3")
+    if "emb" in a:
+        shape("emb", (n, None), "one embedding per clip")
+    n_nodes = len(shape("nodes", (None,), "clip indices"))
+    in_range("nodes", 0, n, "clip indices")
+    n_edges = len(shape("src", (None,), "edge sources"))
+    for key in ("dst", "cost", "natural"):
+        shape(key, (n_edges,), "one per edge, as src")
+    in_range("src", 0, n_nodes, "node positions")
+    in_range("dst", 0, n_nodes, "node positions")
+    src, dst = a["src"], a["dst"]
+    if not ((src[1:] > src[:-1]) | ((src[1:] == src[:-1]) & (dst[1:] >= dst[:-1]))).all():
+        raise bad("src, dst", "edges sorted by (src, dst)", "them out of order")
+    return n_takes
 
 
 #: What a graph saved before ``GraphConfig`` had its reading options was built with.
