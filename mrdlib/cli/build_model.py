@@ -5,8 +5,8 @@
 
 The folder holds the contrastive model, the diffusion model, the motion graph built and pruned
 from the dataset's training split (AIST++ train split; FineDance: every track outside Lodge's 20
-test tracks), and a signed ``manifest.json`` (checksums, versions, profile, the database's
-fingerprint, the dataset and the music features the diffusion model reads). Library:
+test tracks), and a ``manifest.json`` with its checksum (files' checksums, versions, profile,
+the database's fingerprint, the dataset and the music features the diffusion model reads). Library:
 ``build_model_folder(contrastive, diffusion, dataset, out)``.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ manifest.json lists.
 
 def add_build_model_parser(sub) -> None:
     p = sub.add_parser("build-model", help="assemble a model folder (graph + both models + "
-                       "signed manifest) for `mrd generate --model`", epilog=EPILOG,
+                       "checksummed manifest) for `mrd generate --model`", epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--contrastive", required=True, help="folder of `mrd train contrastive`")
     p.add_argument("--diffusion", required=True, help="folder (--out) of `mrd train diffusion`")

@@ -29,7 +29,7 @@ GENERATE_EPILOG = """examples:
   mrd generate song.flac --out dance/ --model mrd_out/model
   mrd generate mBR0.wav --out dance/ --model runs/m --features AIST/jukebox_feats
 
---model M: a model folder (recognised by its signed manifest.json) from `mrd demo`, `mrd
+--model M: a model folder (recognised by its manifest.json of checksums) from `mrd demo`, `mrd
 build-model` or `mrd train diffusion --model-out`. --features DIR: precomputed music features
 (DIR/<music file stem>.npy, (T, D) at 30 fps, e.g. Jukebox's cached by EDGE or Lodge; mrdlib does
 not run Jukebox), needed by and only by a model trained with them.

@@ -42,7 +42,7 @@ def add_train_diffusion_parser(train_subparsers) -> argparse.ArgumentParser:
                    help="output folder (default: <cache>/runs/diffusion-<profile>)")
     p.add_argument("--model-out", default=None, metavar="M",
                    help="also write the model folder for `mrd generate --model M` (with --data): "
-                        "the graph of the training split, both models, a signed manifest")
+                        "the graph of the training split, both models, a manifest of checksums")
     p.add_argument("--steps", type=positive_int, default=None,
                    help="training steps (default: the profile's)")
     p.add_argument("--batch-size", type=positive_int, default=None,
