@@ -45,10 +45,12 @@ def ddim_timesteps(n_train: int, n_sample: int, strength: float = 1.0) -> list[i
     starts from pure noise (t_s = T - 1); strength s < 1 starts part-way (SDEdit) and still takes
     ``n_sample`` steps (fewer only where [0, t_s] holds fewer distinct integers). Both ends are
     kept: the first step is at t_s, the last at 0 (a single step is at t_s)."""
+    from ..errors import DataError                 # a ValueError: one line for the CLI
     if not (1 <= n_sample <= n_train):
-        raise ValueError(f"ddim_timesteps: n_sample must be in [1, {n_train}], found {n_sample}")
+        raise DataError(f"steps: expected 1 to {n_train} DDIM steps (the model's T), found "
+                        f"{n_sample}")
     if not (0 < strength <= 1):
-        raise ValueError(f"ddim_timesteps: strength must be in (0, 1], found {strength}")
+        raise DataError(f"strength: expected a value in (0, 1], found {strength}")
     t_start = int(round(strength * (n_train - 1)))
     ts = torch.linspace(t_start, 0, n_sample).round().long().unique().tolist()
     return sorted(ts, reverse=True)           # one step: t_s itself (x0 predicted from x_{t_s})
