@@ -330,6 +330,8 @@ def check_axis_angle(name: str, aa) -> None:
     conversion (to matrices, quaternions, 6D), far from the file or argument it came from."""
     if aa.size == 0:
         return
+    if max(float(aa.max()), -float(aa.min())) < 7e153:   # 3 x (7e153)^2 < 1.8e308: finite; no
+        return                                           # (T, 24) temporary on the common path
     with np.errstate(over="ignore"):
         largest = np.einsum("...i,...i->...", aa, aa).max()
     if not np.isfinite(largest):

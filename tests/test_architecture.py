@@ -156,5 +156,5 @@ def test_every_model_folder_reads_through_one_helper(tmp_path):
         with pytest.raises(ModelError, match=f"expected a saved {what} file, found nothing"):
             loader(tmp_path / "empty")
     save_model_folder(tmp_path / "d", {"w": torch.ones(2)}, {"diffusion": {"window": "x"}})
-    with pytest.raises(ModelError, match="expected a diffusion config JSON"):
+    with pytest.raises(ModelError, match=r"d/config\.json: expected a 'normalizer' object"):
         load_model(tmp_path / "d")

@@ -57,9 +57,10 @@ ALLOWED = {
     # width, 0.2 s blend, 0.25 condition dropout, 1.0 gradient clip, t = 200 example, the 99th
     # percentile, 2,000-step walk, 160x120 GIF, 8 s stub songs, 40 s and 75 s songs at 90 and 130
     # BPM (100 to 140 BPM exercise), 48 songs of 10 s, 16 test songs, 32 benchmark songs, 20
-    # shifts, a 120 BPM grid, 15 latent tokens of a 60-frame window
+    # shifts, a 120 BPM grid, 15 latent tokens of a 60-frame window, the 95% noise band of a
+    # difference (a swap test's quantile)
     "settings": {"0.3", "0.2", "0.25", "1.0", "200", "99", "2000", "160", "40", "75", "90",
-                 "130", "140", "48", "15", "0.0", "60.0"},
+                 "130", "140", "48", "15", "0.0", "60.0", "95"},
 }
 ALLOWED_VALUES = set().union(*ALLOWED.values())
 

@@ -597,25 +597,29 @@ display(Markdown("Live, course setting (taking a condition away and the metric g
 # %%
 with open(os.path.join("..", "benchmarks", "results", "diffusion.json")) as fh:
     bench = json.load(fh)
-band = bench["fid_k_band"]
+bands = {"course": bench["fid_k_bands"]["stage2_vs_stage1_ik"]["band"],
+         "from noise": bench["fid_k_bands"]["from_noise_vs_diffusion_only"]["band"]}
 ROWS = ["ground_truth", "stage1", "stage1_ik", "wiener_ik", "stage2", "stage2_mismatched",
         *[f"stage2_no_{c}" for c in CONDITIONS], "concat_fusion", "stage2_from_noise",
         "stage2_from_noise_no_candidates", "diffusion_only"]
 print(f"{bench['n_test_songs']} held-out songs; FID_k noise band (95%, per-song swap test): "
-      f"+-{band:.1f}")
+      f"+-{bands['course']:.1f} between course rows, +-{bands['from noise']:.1f} between "
+      f"from-noise rows")
 print(f"{'row':32s} {'FID_k':>7s} {'seeds':>20s} {'FID_g':>9s} {'BAS':>6s} {'PFC':>7s} "
       f"{'to stage 1':>11s}")
 for name in ROWS:
     r = bench["rows"][name]
     seeds = " ".join(f"{v:.1f}" for v in r["fid_k_seeds"]) if len(r["fid_k_seeds"]) > 1 else ""
-    print(f"{name:32s} {r['fid_k']:7.1f} {seeds:>20s} {r['fid_g']:9.2f} {r['bas']:6.3f} "
+    print(f"{name:32s} {r['fid_k']:7.1f} {seeds:>20s} {r['fid_g']:9.3g} {r['bas']:6.3f} "
           f"{r['pfc']:7.4f} {r['change_mm']:8.1f} mm")
 
 
 # %%
 def against(a, b):
-    """Row ``a`` against row ``b`` on FID_k, read with the band: 'better', 'worse' or 'tied'."""
+    """Row ``a`` against row ``b`` on FID_k, read with its setting's band: 'better', 'worse' or
+    'tied'."""
     d = bench["rows"][a]["fid_k"] - bench["rows"][b]["fid_k"]
+    band = bands["from noise" if "from_noise" in a else "course"]
     return "tied" if abs(d) <= band else ("better" if d < 0 else "worse")
 
 
@@ -630,14 +634,15 @@ COMPARE = [("stage2", "stage1_ik", "the course stage 2 against stage 1 with the 
             "from noise, retrieval-conditioned against the diffusion-only model")]
 lines = [f"- {text}: FID_k {bench['rows'][a]['fid_k']:.1f} against "
          f"{bench['rows'][b]['fid_k']:.1f}, **{against(a, b)}**" for a, b, text in COMPARE]
-display(Markdown(f"FID_k read with the band (+-{band:.1f}):\n\n" + "\n".join(lines)))
+display(Markdown(f"FID_k read with the bands (course rows +-{bands['course']:.1f}, from-noise "
+                 f"rows +-{bands['from noise']:.1f}):\n\n" + "\n".join(lines)))
 
 # %%
 with style.style():
     fig, ax = plt.subplots(figsize=(13, 5.2), layout="constrained")
     ref = bench["rows"]["stage1_ik"]["fid_k"]
-    ax.axhspan(ref - band, ref + band, color="0.88", zorder=0,
-               label="stage1_ik +- the noise band")
+    ax.axhspan(ref - bands["course"], ref + bands["course"], color="0.88", zorder=0,
+               label="stage1_ik +- the course rows' noise band")
     for i, name in enumerate(ROWS[1:]):
         r = bench["rows"][name]
         ax.scatter(np.full(len(r["fid_k_seeds"]), i), r["fid_k_seeds"], color="0.35", s=22,
