@@ -142,7 +142,7 @@ def write_video(frames, path, fps: float, audio=None, sr: int | None = None, *,
             if known is not None and n != known:
                 raise DataError(f"write_video frames: expected {known} frames, found {n}")
             if audio is not None:
-                _mux(video, _audio_file(audio, sr, n / fps, work), n / fps, tmp, work, path)
+                _mux(video, _audio_file(audio, sr, n / fps, work, path), n / fps, tmp, work, path)
     return path
 
 
@@ -213,7 +213,7 @@ def _check_audio(audio, sr) -> None:
                         f"found shape {a.shape}")
 
 
-def _audio_file(audio, sr, duration: float, work: str) -> str:
+def _audio_file(audio, sr, duration: float, work: str, path: str = "video") -> str:
     """A file ffmpeg can read for ``audio`` (a path as is; an array written as 16-bit wav,
     trimmed to ``duration`` seconds, a block at a time: no copy of the whole song)."""
     if isinstance(audio, (str, os.PathLike)):
@@ -225,13 +225,18 @@ def _audio_file(audio, sr, duration: float, work: str) -> str:
     a = a[: int(round(duration * sr))]
     p = os.path.join(work, "audio.wav")
     block = 1 << 16
-    with sf.SoundFile(p, "w", samplerate=int(sr), channels=1 if a.ndim == 1 else a.shape[1],
-                      subtype="PCM_16") as f:
-        for i in range(0, len(a), block):
-            if a.dtype == np.int16:                   # 16-bit samples (Music.pcm) as they are
-                f.write(np.ascontiguousarray(a[i:i + block]))
-            else:
-                f.write(np.clip(np.asarray(a[i:i + block], dtype=np.float32), -1, 1))
+    try:
+        with atomic_path(p) as tmp, sf.SoundFile(tmp, "w", samplerate=int(sr), subtype="PCM_16",
+                                                 channels=1 if a.ndim == 1 else a.shape[1]) as f:
+            for i in range(0, len(a), block):
+                if a.dtype == np.int16:               # 16-bit samples (Music.pcm) as they are
+                    f.write(np.ascontiguousarray(a[i:i + block]))
+                else:
+                    f.write(np.clip(np.asarray(a[i:i + block], dtype=np.float32), -1, 1))
+    except (OSError, RuntimeError) as e:          # a full disk or file-size limit (LibsndfileError)
+        raise MrdError(f"{path}: could not write the soundtrack to {os.path.dirname(work)} "
+                       f"(TMPDIR): {type(e).__name__}: {e} (is it full, or is a file-size limit "
+                       f"set?)") from None
     return p
 
 
