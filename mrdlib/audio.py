@@ -19,10 +19,14 @@ models.
 """
 from __future__ import annotations
 
+import contextlib
+import numbers
 import os
 import re
 import shutil
+import stat
 import subprocess
+import tempfile
 import warnings
 from dataclasses import dataclass
 from typing import Callable, Protocol, runtime_checkable
@@ -32,7 +36,7 @@ import numpy as np
 from . import beats as beat_tracking
 from .beats import START_BPM  # noqa: F401 (the tracker's tempo prior, re-exported)
 from .beats import TIGHTNESS as BEAT_TIGHTNESS
-from .errors import AudioError, MrdError, TruncatedAudioWarning
+from .errors import AudioError, MrdError, TruncatedAudioWarning, describe
 
 FEATURE_FPS = 30                      #: frames per second of every music feature (= motion fps)
 HOP = 512                             #: STFT hop in samples at FEATURE_SR: one hop = one frame
@@ -47,6 +51,12 @@ SILENCE_PEAK = 1e-4                   #: peak |amplitude| below this (-80 dBFS) 
 MAX_PEAK = 1e6                        #: peak |amplitude| above this is not audio (float PCM is +-1)
 MIN_FILE_SR, MAX_FILE_SR = 1000, 384000   #: sample rates a file's header may declare
 MAX_DURATION_S = 30 * 60              #: longest audio a file may declare (checked before decoding)
+#: Most memory the mono float32 samples of one song may take (4 bytes x rate x seconds, checked
+#: before decoding): 30 minutes up to 298 kHz, 23 minutes at 384 kHz. Channels are decoded and
+#: mixed a block at a time, so they do not count.
+MAX_DECODE_BYTES = 2 << 30
+DECODE_BLOCK_FRAMES = 1 << 16         #: frames decoded (and mixed to mono) at a time
+UNKNOWN_FRAMES = 1 << 62              #: libsndfile's frame count for "unknown" (a FLAC's 0)
 
 #: Which columns of ``music_features`` hold which feature, for plotting parts.
 FEATURE_SLICES: dict[str, slice] = {
@@ -77,33 +87,34 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
                min_duration_s: float = MIN_DURATION_S) -> np.ndarray:
     """Load audio as mono float32 at ``sr`` Hz, shape ``(N,)``.
 
-    ``path_or_array`` is a file (wav, flac, ogg, mp3, or anything ffmpeg decodes) or an array:
-    ``(N,)`` mono, or 2-D stereo/multichannel with channels on the shorter axis (``(N, C)`` as
-    soundfile returns or ``(C, N)`` as librosa does). ``source_sr`` is the array's rate (default:
-    ``sr``); for files the file's own rate is used. Channels are averaged; resampling uses soxr
-    (librosa's ``soxr_hq``).
+    ``path_or_array`` is a regular file (wav, flac, ogg, mp3, or another audio format ffmpeg
+    decodes; not a playlist, stream or device) or an array: ``(N,)`` mono, or 2-D
+    stereo/multichannel with channels on the shorter axis (``(N, C)`` as soundfile returns or
+    ``(C, N)`` as librosa does). ``source_sr`` is the array's rate (default: ``sr``); for files
+    the file's own rate is used. Channels are averaged; resampling uses soxr (librosa's
+    ``soxr_hq``).
 
-    Raises ``AudioError`` naming the file for missing, empty, corrupt, non-finite, silent
-    (peak below ``SILENCE_PEAK``), too loud to be audio (peak above ``MAX_PEAK``) or too short
-    (< ``min_duration_s``) input, and for a file whose header declares a sample rate outside
-    ``MIN_FILE_SR``..``MAX_FILE_SR`` or more than ``MAX_DURATION_S`` seconds (checked before
-    decoding). A file holding fewer samples than its header declares gives a
-    ``TruncatedAudioWarning`` and its readable part.
+    Raises ``AudioError`` naming the file for missing, empty, non-regular, corrupt, non-finite,
+    silent (peak below ``SILENCE_PEAK``), too loud to be audio (peak above ``MAX_PEAK``) or too
+    short (< ``min_duration_s``) input; for a sample rate (the file header's, ``sr`` or
+    ``source_sr``) outside ``MIN_FILE_SR``..``MAX_FILE_SR``, more than ``MAX_DURATION_S``
+    seconds, or more than ``MAX_DECODE_BYTES`` of samples (rate x duration x 4 bytes, at the
+    higher of the two rates), all checked before decoding or resampling. A file holding fewer
+    samples than its header declares gives a ``TruncatedAudioWarning`` and its readable part.
     """
+    sr = check_sample_rate("load_audio sr", sr)
     if isinstance(path_or_array, (str, os.PathLike)):
         name = os.fspath(path_or_array)
         data, rate = _read_file(name)
     else:
         name = "audio array"
         data = np.asarray(path_or_array)
-        rate = sr if source_sr is None else source_sr
+        rate = sr if source_sr is None else check_sample_rate("load_audio source_sr", source_sr)
         if data.dtype.kind not in "fiu":
             raise AudioError(f"{name}: expected a numeric array of samples, "
                              f"found dtype {data.dtype}")
-    if rate is None or not rate > 0:
-        raise AudioError(f"{name}: expected a positive sample rate, found {rate!r}")
-    if sr is None or not sr > 0:
-        raise AudioError(f"load_audio: expected a positive target rate sr, found {sr!r}")
+        _check_array_size(data, rate, name)
+    _check_decode_memory(name, sr, _n_samples(data) / rate, what="resampled to")
     y = _to_mono(data, name)
     _check_signal(y, rate, name, min_duration_s)
     y = y.astype(np.float32, copy=False)       # after the checks: huge float64 would become inf
@@ -115,7 +126,8 @@ def load_audio(path_or_array, sr: int, *, source_sr: int | None = None,
 
 def read_audio(path, *, min_duration_s: float = MIN_DURATION_S) -> tuple[np.ndarray, int]:
     """Decode a file once at its own rate: ``(y (N,) mono float32, rate)``, with every check of
-    ``load_audio`` (header, damage, silence, loudness, length) and the file named in errors."""
+    ``load_audio`` (header, damage, silence, loudness, length, memory) and the file named in
+    errors."""
     name = os.fspath(path)
     data, rate = _read_file(name)
     y = _to_mono(data, name)
@@ -123,50 +135,156 @@ def read_audio(path, *, min_duration_s: float = MIN_DURATION_S) -> tuple[np.ndar
     return np.ascontiguousarray(y, dtype=np.float32), int(rate)
 
 
+def check_sample_rate(name: str, value):
+    """``value`` if it is a real number (not bool) from ``MIN_FILE_SR`` to ``MAX_FILE_SR`` Hz,
+    else ``AudioError`` naming ``name`` (a rate of 1 Hz or ``True`` would make resampling
+    allocate gigabytes; a string would fail deep inside)."""
+    real = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if not real or not MIN_FILE_SR <= value <= MAX_FILE_SR:
+        found = describe(value) if not real else f"{value!r} Hz"
+        raise AudioError(f"{name}: expected a sample rate from {MIN_FILE_SR} to {MAX_FILE_SR} "
+                         f"Hz, found {found}")
+    return value
+
+
+def _n_samples(data: np.ndarray) -> int:
+    """Samples per channel of ``(N,)``, ``(N, C)`` or ``(C, N)`` (channels on the shorter axis)."""
+    return int(max(data.shape)) if data.ndim == 2 else int(data.shape[0]) if data.ndim else 0
+
+
+def _check_array_size(data: np.ndarray, rate, name: str) -> None:
+    """The limits of a file's header, for an array: at most ``MAX_DURATION_S`` seconds and
+    ``MAX_DECODE_BYTES`` of mono samples at ``rate``."""
+    n = _n_samples(data)
+    if n / rate > MAX_DURATION_S:
+        raise AudioError(f"{name}: expected at most {MAX_DURATION_S:g} s of audio, found "
+                         f"{n / rate:.1f} s ({n} samples at {rate:g} Hz)")
+    _check_decode_memory(name, rate, n / rate)
+
+
+def _check_decode_memory(name: str, rate, seconds: float, what: str = "at") -> None:
+    """Refuse, before allocating, audio whose mono float32 samples at ``rate`` would take more
+    than ``MAX_DECODE_BYTES`` (a file's channels are mixed a block at a time, so they do not
+    count)."""
+    need = 4.0 * rate * seconds
+    if need > MAX_DECODE_BYTES:
+        raise AudioError(f"{name}: expected at most {MAX_DECODE_BYTES / 2**30:.3g} GiB of samples "
+                         f"(4 bytes x rate x duration: {MAX_DECODE_BYTES / 4 / rate:.1f} s at "
+                         f"{rate:g} Hz), found {seconds:.1f} s {what} {rate:g} Hz "
+                         f"({need / 2**30:.2f} GiB); resample it to a lower rate or cut it first")
+
+
 def _read_file(path: str) -> tuple[np.ndarray, int]:
     """Decode ``path`` to ``(mono samples (N,), rate)``: soundfile first, then ffmpeg.
 
-    The header (soundfile's, else ffmpeg's) is checked before decoding (``_check_rate``,
-    ``_check_declared_duration``); the samples read are compared with the length it declares
-    (``_warn_if_truncated``).
+    Only a regular file is read (``_regular_file``: no device, FIFO, playlist or stdin; a name
+    starting with ``-`` is a file). The header (soundfile's, else ffmpeg's; a wav's own, read by
+    ``_wav_header``) is checked before decoding (``_check_rate``, ``_check_declared_duration``,
+    ``_check_decode_memory``); the samples read are compared with the length it declares
+    (``_warn_if_truncated``). Samples are decoded and mixed to mono a block at a time.
     """
-    if os.path.isdir(path):
-        raise AudioError(f"{path}: expected an audio file, found a directory")
-    if not os.path.exists(path):
-        raise AudioError(f"{path}: audio file not found")
-    if os.path.getsize(path) == 0:
-        raise AudioError(f"{path}: audio file is empty (0 bytes)")
+    real = _regular_file(path)
+    wav = _wav_header(path, real)
     import soundfile as sf
-    try:
-        info = sf.info(path)
-    except Exception as sf_error:  # libsndfile's error types vary by version; ffmpeg gets a go
-        return _read_with_ffmpeg(path, sf_error)
-    _check_rate(path, info.samplerate)
-    declared_s = max(info.frames, _wav_declared_frames(path) or 0) / info.samplerate
-    _check_declared_duration(path, declared_s)
-    try:
-        data, rate = sf.read(path, dtype="float32", always_2d=True)       # (N, C)
-    except Exception as sf_error:  # e.g. "flac decoder lost sync" in a cut-off file
-        return _read_with_ffmpeg(path, sf_error, declared_s)
-    _warn_if_truncated(path, len(data), rate, declared_s)
-    return data.mean(axis=1, dtype=np.float64).astype(np.float32), int(rate)
+    with contextlib.ExitStack() as stack:
+        source = real
+        if wav is not None and wav.patch is not None:    # data size 0: libsndfile reads nothing
+            source = stack.enter_context(_PatchedFile(real, *wav.patch))
+        try:
+            info = sf.info(source)
+        except Exception as sf_error:  # libsndfile's error types vary by version; ffmpeg gets a go
+            return _read_with_ffmpeg(path, real, sf_error, wav and wav.seconds)
+        _check_rate(path, info.samplerate)
+        if info.frames >= UNKNOWN_FRAMES:    # a FLAC with total_samples 0 (unknown): ffmpeg
+            return _read_with_ffmpeg(path, real, "the header does not give the length", None)
+        declared_s = max(info.frames / info.samplerate, (wav and wav.seconds) or 0.0)
+        _check_declared_duration(path, declared_s)
+        _check_decode_memory(path, info.samplerate, declared_s)
+        try:
+            y = _decode_with_soundfile(source)
+        except Exception as sf_error:  # e.g. "flac decoder lost sync" in a cut-off file
+            return _read_with_ffmpeg(path, real, sf_error, declared_s)
+    _warn_if_truncated(path, len(y), info.samplerate, declared_s)
+    return y, int(info.samplerate)
 
 
-def _read_with_ffmpeg(path: str, sf_error: Exception,
+def _regular_file(path: str) -> str:
+    """``path`` made absolute (so that ``-`` or ``-x`` is a file to both decoders, never stdin or
+    an option), after refusing a missing, unreadable, empty or non-regular file (a device such as
+    ``/dev/zero``, a FIFO, a socket: they never end, or block) and a playlist."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise AudioError(f"{path}: audio file not found") from None
+    except OSError as e:
+        raise AudioError(f"{path}: could not read the audio file: {e.strerror or e}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise AudioError(f"{path}: expected an audio file, found a directory")
+    if not stat.S_ISREG(st.st_mode):
+        raise AudioError(f"{path}: expected an audio file, found a {_file_kind(st.st_mode)}, "
+                         f"not a regular file")
+    if st.st_size == 0:
+        raise AudioError(f"{path}: audio file is empty (0 bytes)")
+    real = os.path.abspath(path)
+    try:
+        with open(real, "rb") as f:
+            head = f.read(16)
+    except OSError as e:
+        raise AudioError(f"{path}: could not read the audio file: {e.strerror or e}") from None
+    if head.lstrip(b"\xef\xbb\xbf").startswith(b"#EXTM3U"):
+        raise AudioError(f"{path}: expected an audio file, found a playlist (#EXTM3U); "
+                         f"playlists and streams are not read: give the audio file itself")
+    return real
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in ((stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+                       (stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return kind
+    return "special file"
+
+
+def _decode_with_soundfile(source) -> np.ndarray:
+    """All frames of ``source`` (a path or ``_PatchedFile``), mono float32, decoded and mixed a
+    block of ``DECODE_BLOCK_FRAMES`` at a time: the channels never take memory of their own."""
+    import soundfile as sf
+    with sf.SoundFile(source) as f:
+        total, block = f.frames, min(DECODE_BLOCK_FRAMES, max(1, f.frames))
+        y = np.empty(total, np.float32)
+        buf = np.empty((block, f.channels), np.float32)
+        n = 0
+        while n < total:
+            got = f.read(min(block, total - n), dtype="float32", always_2d=True,
+                         out=buf[:min(block, total - n)])
+            if len(got) == 0:
+                break
+            y[n:n + len(got)] = got.mean(axis=1, dtype=np.float64)
+            n += len(got)
+    if n < total:
+        y.resize(n, refcheck=False)
+    return y
+
+
+def _read_with_ffmpeg(path: str, real: str, sf_error,
                       declared_s: float | None = None) -> tuple[np.ndarray, int]:
     """The ffmpeg fallback of ``_read_file``: probe, check the header, decode, compare lengths."""
     def undecodable(ff_error):
         return AudioError(f"{path}: could not decode the audio (corrupt or unsupported format); "
                           f"soundfile said: {sf_error}; ffmpeg said: {ff_error}")
     try:
-        rate, probed_s = _ffmpeg_probe(path)
+        rate, probed_s = _ffmpeg_probe(path, real)
     except AudioError as ff_error:
         raise undecodable(ff_error) from None
     _check_rate(path, rate)
-    declared_s = max(declared_s or 0.0, probed_s or 0.0)
-    _check_declared_duration(path, declared_s)
+    declared_s = max(declared_s or 0.0, probed_s or 0.0) or None
+    if declared_s is not None:
+        _check_declared_duration(path, declared_s)
+        _check_decode_memory(path, rate, declared_s)
     try:
-        y, rate = _decode_with_ffmpeg(path, (rate, probed_s))
+        y, rate = _decode_with_ffmpeg(path, (rate, declared_s), real)
+    except _TooMuchAudio:
+        raise
     except AudioError as ff_error:
         raise undecodable(ff_error) from None
     _warn_if_truncated(path, y.size, rate, declared_s)
@@ -187,33 +305,104 @@ def _check_declared_duration(path: str, declared_s: float) -> None:
                          f"header declaring {declared_s:.1f} s")
 
 
-def _wav_declared_frames(path: str) -> int | None:
-    """Frames a RIFF/WAVE header declares (its ``data`` chunk size / block align), else None.
+#: Data sizes that wav writers leave when they cannot seek back (a pipe): "unknown, to the end".
+WAV_PLACEHOLDER_SIZES = (0, 0x7FFFFFFF, 0xFFFFFFFF)
+_PCM_TAGS = (1, 3, 0xFFFE)          # integer PCM, IEEE float, WAVE_FORMAT_EXTENSIBLE
 
-    libsndfile reports the frames actually present, so a cut-off wav needs its own header read.
-    None for other formats and for streamed wavs (data size 0 or 0xFFFFFFFF).
+
+@dataclass(frozen=True)
+class _WavHeader:
+    seconds: float | None           # what the data chunk holds (None: no data chunk found)
+    patch: tuple | None             # (offset, bytes) that make libsndfile read a 0-size chunk
+
+
+def _wav_header(path: str, real: str) -> _WavHeader | None:
+    """A RIFF/WAVE file's own header, read before decoding (None for other formats).
+
+    libsndfile reports the frames actually present, so a cut-off wav needs its own header read
+    (``seconds``: the data chunk's size / block align / rate). A placeholder data size
+    (``WAV_PLACEHOLDER_SIZES``, as piped writers leave it) larger than the file, or 0 with
+    samples after it, means "to the end of the file": ``seconds`` is taken from the file's size,
+    and a 0 is patched for libsndfile (which would read no samples). Refuses a PCM or float
+    header whose block size disagrees with its channels and bits per sample (7 bits in 2-byte
+    blocks would decode as 8-bit noise of twice the length).
     """
     import struct
-    with open(path, "rb") as f:
+    size_of_file = os.path.getsize(real)
+    with open(real, "rb") as f:
         head = f.read(12)
         if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
             return None
-        block_align = None
+        fmt = None
         for _ in range(64):                         # chunks before the data chunk
             chunk = f.read(8)
             if len(chunk) < 8:
-                return None
+                return _WavHeader(None, None)
             chunk_id, size = chunk[:4], struct.unpack("<I", chunk[4:])[0]
             if chunk_id == b"fmt ":
-                body = f.read(size + size % 2)
-                block_align = struct.unpack("<H", body[12:14])[0] if len(body) >= 14 else None
+                body = f.read(min(size, 40))
+                if len(body) >= 16:
+                    fmt = struct.unpack("<HHIIHH", body[:16])
+                    _check_wav_block(path, *fmt)
+                f.seek(size + size % 2 - len(body), os.SEEK_CUR)
             elif chunk_id == b"data":
-                if not block_align or size in (0, 0xFFFFFFFF):
-                    return None
-                return size // block_align
+                if fmt is None or not fmt[4]:
+                    return _WavHeader(None, None)
+                rate, block_align = fmt[2], fmt[4]
+                offset, rest = f.tell(), size_of_file - f.tell()
+                patch = None
+                if size in WAV_PLACEHOLDER_SIZES and (size > rest or (size == 0 and rest > 0)):
+                    if size == 0:
+                        patch = (offset - 4, struct.pack("<I", min(rest, 0xFFFFFFFF)))
+                    size = rest
+                return _WavHeader(size // block_align / rate if rate else None, patch)
             else:
                 f.seek(size + size % 2, os.SEEK_CUR)
-    return None
+    return _WavHeader(None, None)
+
+
+def _check_wav_block(path: str, tag: int, channels: int, rate: int, byte_rate: int,
+                     block_align: int, bits: int) -> None:
+    """A PCM/float wav's block (one sample of every channel) is ``channels x ceil(bits / 8)``
+    bytes; a header that says otherwise is corrupt (its samples would be misread)."""
+    if tag not in _PCM_TAGS or not channels:
+        return
+    expected = channels * ((bits + 7) // 8)
+    if bits == 0 or block_align != expected:
+        raise AudioError(f"{path}: corrupt wav header: expected {expected} bytes per sample frame "
+                         f"({channels} channel(s) of {bits} bits), found a block size of "
+                         f"{block_align} bytes")
+
+
+class _PatchedFile:
+    """A file read through soundfile's virtual I/O whose bytes at ``offset`` read as ``patch``
+    (a wav's placeholder data size replaced by the real one); everything else as on disk."""
+
+    def __init__(self, path: str, offset: int, patch: bytes):
+        self._f, self._offset, self._patch = open(path, "rb"), offset, patch
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._f.close()
+
+    def seek(self, pos: int, whence: int = 0) -> int:
+        return self._f.seek(pos, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def read(self, n: int = -1) -> bytes:
+        start = self._f.tell()
+        data = self._f.read(n)
+        a = max(start, self._offset)
+        b = min(start + len(data), self._offset + len(self._patch))
+        if a >= b:
+            return data
+        data = bytearray(data)
+        data[a - start:b - start] = self._patch[a - self._offset:b - self._offset]
+        return bytes(data)
 
 
 def _warn_if_truncated(path: str, n_read: int, rate: float, declared_s: float | None) -> None:
@@ -225,14 +414,48 @@ def _warn_if_truncated(path: str, n_read: int, rate: float, declared_s: float | 
                       TruncatedAudioWarning, stacklevel=4)
 
 
-def _ffmpeg_probe(path: str) -> tuple[int, float | None]:
+#: The ffmpeg demuxers music may be read with: audio (and audio-video) files. Playlists (hls),
+#: stream descriptions (sdp, rtsp), concat lists, devices and image or subtitle formats are
+#: not on it: they read other files or the network, or wait for more data forever.
+FFMPEG_AUDIO_DEMUXERS = (
+    "wav,w64,aiff,caf,au,voc,flac,mp3,ogg,aac,ac3,eac3,dts,dtshd,truehd,mlp,loas,amr,ape,wv,"
+    "tta,tak,mpc,mpc8,shn,dsf,wsaud,xwma,oma,asf,mov,mp4,m4a,3gp,matroska,webm,avi,flv,mpegts,"
+    "mpeg,nut,iff,ircam,nistsphere,sox,gsm")
+_FFMPEG_INPUT = ("-nostdin", "-protocol_whitelist", "file",
+                 "-format_whitelist", FFMPEG_AUDIO_DEMUXERS)
+FFMPEG_PROBE_TIMEOUT_S = 120.0
+
+
+def _ffmpeg_input(real: str) -> list[str]:
+    """ffmpeg's options and input for the regular file ``real`` (absolute): the ``file:``
+    protocol only (no network, stdin or ``concat:``), an audio demuxer only."""
+    return [*_FFMPEG_INPUT, "-i", "file:" + real]
+
+
+_NOT_ON_WHITELIST = "not on whitelist"            # ffmpeg's words for a refused demuxer
+_NOT_AUDIO = ("not an audio file format (playlists, stream descriptions and image or subtitle "
+              "formats are not read)")
+
+
+class _TooMuchAudio(AudioError):
+    """More decoded samples than ``MAX_DECODE_BYTES`` (a header without a length)."""
+
+
+def _ffmpeg_probe(path: str, real: str | None = None) -> tuple[int, float | None]:
     """``(rate, duration_s or None)`` of the first audio stream, from ``ffmpeg -i``."""
     exe = _ffmpeg_exe()
     if exe is None:
         raise AudioError("no ffmpeg available (install imageio-ffmpeg)")
+    real = real or os.path.abspath(path)
     # ffmpeg prints the stream info on stderr (and exits 1 without an output): read the rate.
-    probe = subprocess.run([exe, "-hide_banner", "-i", path], capture_output=True, text=True,
-                           errors="replace")
+    try:
+        probe = subprocess.run([exe, "-hide_banner", *_ffmpeg_input(real)],
+                               stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                               errors="replace", timeout=FFMPEG_PROBE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        raise AudioError(f"no answer in {FFMPEG_PROBE_TIMEOUT_S:g} s") from None
+    if _NOT_ON_WHITELIST in probe.stderr:
+        raise AudioError(_NOT_AUDIO)
     rates = re.findall(r"Audio:.*?(\d+) Hz", probe.stderr)
     if not rates:
         lines = probe.stderr.strip().splitlines()
@@ -242,20 +465,64 @@ def _ffmpeg_probe(path: str) -> tuple[int, float | None]:
     return int(rates[0]), seconds
 
 
-def _decode_with_ffmpeg(path: str, probe: tuple | None = None) -> tuple[np.ndarray, int]:
+def _decode_with_ffmpeg(path: str, probe: tuple | None = None,
+                        real: str | None = None) -> tuple[np.ndarray, int]:
     """Decode with imageio-ffmpeg's bundled ffmpeg to mono float32 at the file's own rate.
 
-    Returns ``(samples (N,), rate)``, at most ``MAX_DURATION_S`` seconds; raises ``AudioError``
-    when ffmpeg is missing or fails. ``probe``: ``_ffmpeg_probe``'s answer, if already known.
+    Returns ``(samples (N,), rate)``, at most ``MAX_DURATION_S`` seconds, read from ffmpeg's
+    output into one growing buffer (no copy of the song) that may not pass ``MAX_DECODE_BYTES``
+    (``_TooMuchAudio``, for files whose header gives no length); raises ``AudioError`` when
+    ffmpeg is missing or fails. ``probe``: ``_ffmpeg_probe``'s answer, if already known.
     """
-    rate, _ = probe or _ffmpeg_probe(path)
+    real = real or os.path.abspath(path)
+    rate, expected_s = probe or _ffmpeg_probe(path, real)
     # -ac 1 downmixes stereo as the mean of the channels, as _to_mono does.
-    out = subprocess.run([_ffmpeg_exe(), "-v", "error", "-i", path, "-vn", "-t",
-                          str(MAX_DURATION_S), "-f", "f32le", "-acodec", "pcm_f32le", "-ac", "1",
-                          "-ar", str(rate), "-"], capture_output=True)
-    if out.returncode != 0:
-        raise AudioError(out.stderr.decode(errors="replace").strip()[-300:] or "ffmpeg failed")
-    return np.frombuffer(out.stdout, dtype="<f4").copy(), rate
+    cmd = [_ffmpeg_exe(), "-v", "error", *_ffmpeg_input(real), "-vn", "-t", str(MAX_DURATION_S),
+           "-f", "f32le", "-acodec", "pcm_f32le", "-ac", "1", "-ar", str(rate), "pipe:1"]
+    cap = int(MAX_DECODE_BYTES // 4)
+    guess = int(rate * (expected_s * 1.01 + 1.0)) if expected_s else rate * 60
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=err)
+        complete = False
+        try:
+            y, complete = _read_samples(proc.stdout, min(guess, cap), cap)
+        finally:
+            if not complete and proc.poll() is None:     # too much, or interrupted: stop it
+                proc.kill()
+            proc.stdout.close()
+            rc = proc.wait()
+        if not complete:
+            raise _TooMuchAudio(f"{path}: expected at most {MAX_DECODE_BYTES / 2**30:.3g} GiB of "
+                                f"samples ({cap / rate:.1f} s at {rate} Hz), found more (the "
+                                f"header gives no length); resample it to a lower rate or cut "
+                                f"it first")
+        if rc != 0:
+            err.seek(0)
+            said = err.read().decode(errors="replace").strip()
+            raise AudioError(_NOT_AUDIO if _NOT_ON_WHITELIST in said
+                             else said[-300:] or "ffmpeg failed")
+    return y, rate
+
+
+def _read_samples(stream, n: int, cap: int) -> tuple[np.ndarray, bool]:
+    """Little-endian float32 samples from ``stream`` until its end, into a buffer of ``n``
+    samples grown in place (at most ``cap``): ``(samples, True)``, or ``(partial, False)`` when
+    there were more than ``cap``."""
+    buf = np.empty(max(n, 1), "<f4")
+    got = 0                                             # bytes
+    while True:
+        if got == buf.nbytes:
+            if buf.size >= cap:
+                return buf, False
+            buf.resize(min(cap, 2 * buf.size), refcheck=False)
+        with memoryview(buf).cast("B") as view, view[got:] as rest:
+            k = stream.readinto(rest)
+        if not k:
+            break
+        got += k
+    buf.resize(got // 4, refcheck=False)
+    return buf.astype(np.float32, copy=False), True
 
 
 def _ffmpeg_exe() -> str | None:
@@ -268,31 +535,46 @@ def _ffmpeg_exe() -> str | None:
 
 def _to_mono(data: np.ndarray, name: str) -> np.ndarray:
     """``(N,)``, ``(N, C)`` or ``(C, N)`` -> mono ``(N,)`` (mean of channels): float64 for
-    float64 or integer input (cast to float32 once checked), else float32."""
+    float64 or integer input (cast to float32 once checked), else float32. Converted a block of
+    ``DECODE_BLOCK_FRAMES`` samples at a time (no float64 copy of every channel)."""
     if data.size == 0:
         raise AudioError(f"{name}: audio holds no samples")
-    if data.dtype.kind in "iu":  # integer PCM -> [-1, 1]
-        data = data.astype(np.float64) / float(np.iinfo(data.dtype).max)
-    keep = np.float64 if data.dtype == np.float64 else np.float32
-    if data.ndim == 1:
-        return data.astype(keep, copy=False)
-    if data.ndim != 2:
+    if data.ndim not in (1, 2):
         raise AudioError(f"{name}: expected samples of shape (N,), (N, C) or (C, N), "
                          f"found shape {data.shape}")
-    channel_axis = 1 if data.shape[1] <= data.shape[0] else 0
-    return data.mean(axis=channel_axis, dtype=np.float64).astype(keep, copy=False)
+    integer = data.dtype.kind in "iu"                   # integer PCM -> [-1, 1]
+    keep = np.float64 if integer or data.dtype == np.float64 else np.float32
+    if data.ndim == 1 and not integer:
+        return data.astype(keep, copy=False)
+    time_axis = 0 if data.ndim == 1 or data.shape[1] <= data.shape[0] else 1
+    n = data.shape[time_axis]
+    out = np.empty(n, keep)
+    scale = float(np.iinfo(data.dtype).max) if integer else 1.0
+    for a in range(0, n, DECODE_BLOCK_FRAMES):
+        block = data[a:a + DECODE_BLOCK_FRAMES] if time_axis == 0 else \
+            data[:, a:a + DECODE_BLOCK_FRAMES]
+        if integer:
+            block = block.astype(np.float64) / scale
+        out[a:a + DECODE_BLOCK_FRAMES] = block if data.ndim == 1 else \
+            block.mean(axis=1 - time_axis, dtype=np.float64)
+    return out
 
 
 def _check_signal(y: np.ndarray, rate: float, name: str, min_duration_s: float) -> None:
-    if not np.isfinite(y).all():
-        raise AudioError(f"{name}: expected finite samples, found "
-                         f"{int((~np.isfinite(y)).sum())} NaN/inf of {y.size}")
+    bad, peak = 0, 0.0
+    for a in range(0, y.size, DECODE_BLOCK_FRAMES):     # no (N,) temporaries
+        block = y[a:a + DECODE_BLOCK_FRAMES]
+        finite = np.isfinite(block)
+        bad += block.size - int(np.count_nonzero(finite))
+        if not bad:
+            peak = max(peak, float(np.abs(block).max()))
+    if bad:
+        raise AudioError(f"{name}: expected finite samples, found {bad} NaN/inf of {y.size}")
     duration = y.size / rate
     if duration < min_duration_s:
         raise AudioError(f"{name}: audio too short to analyse: expected at least "
                          f"{min_duration_s:g} s, found {duration:.3f} s "
                          f"({y.size} samples at {rate:g} Hz)")
-    peak = float(np.abs(y).max())
     if peak < SILENCE_PEAK:
         raise AudioError(f"{name}: audio is silent: peak amplitude {peak:.2e} is below "
                          f"{SILENCE_PEAK:.0e} (-80 dBFS)")

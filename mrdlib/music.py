@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import audio as _audio
-from .errors import DataError
+from .errors import DataError, check_finite, real_array
 from .loudness import PCM_SCALE  # noqa: F401 (re-exported: Music's samples are k / PCM_SCALE)
 
 #: Files decoded by ``Music.load`` in this process (a test counts them).
@@ -85,8 +85,11 @@ class Music:
         else:
             if sr is None:
                 raise DataError("music: an audio array needs its sample rate (sr=...)")
+            rate = _audio.check_sample_rate("music sr", sr)
+            if rate != int(rate):
+                raise DataError(f"music sr: expected a whole number of Hz, found {rate!r}")
             source = "audio array"
-            y, rate = _audio.load_audio(np.asarray(music), sr, source_sr=sr), sr
+            y = _audio.load_audio(np.asarray(music), int(rate), source_sr=int(rate))
         feats = _audio.music_features(y, rate)
         pcm, scale = to_pcm(y)
         return cls(pcm, int(rate), np.asarray(feats, np.float32), source, scale)
@@ -95,10 +98,11 @@ class Music:
     def from_features(cls, features, source: str = "features") -> "Music":
         """Features only (no audio): enough for every part but the spectrogram encoder and the
         soundtrack, which say so when asked."""
-        f = np.asarray(features, np.float32)
+        f = real_array(source, features).astype(np.float32)
         if f.ndim != 2 or f.shape[1] != _audio.N_MUSIC_FEATURES:
             raise DataError(f"{source}: expected (T, {_audio.N_MUSIC_FEATURES}) music features at "
                             f"30 fps, found shape {f.shape}")
+        check_finite(source, f)
         return cls(np.zeros(0, np.int16), 0, f, source)
 
     @classmethod
@@ -111,10 +115,11 @@ class Music:
         columns stay first, so beats and the onset envelope read as before."""
         from .data.features import combine
         base = cls.load(music, sr)
-        f = np.asarray(features)
+        f = real_array(source or "features", features)
         if f.ndim != 2 or f.shape[0] == 0 or f.shape[1] == 0:
             raise DataError(f"{source or 'features'}: expected (T, D) music features at 30 fps, "
                             f"found shape {f.shape}")
+        check_finite(source or "features", f)
         base_feats = base.features[:, :_audio.N_MUSIC_FEATURES]
         return cls(base.pcm, base.sr, combine(base_feats, f), base.source, base.pcm_scale)
 
