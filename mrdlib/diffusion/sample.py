@@ -45,7 +45,7 @@ def ddim_timesteps(n_train: int, n_sample: int, strength: float = 1.0) -> list[i
     starts from pure noise (t_s = T - 1); strength s < 1 starts part-way (SDEdit) and still takes
     ``n_sample`` steps (fewer only where [0, t_s] holds fewer distinct integers). Both ends are
     kept: the first step is at t_s, the last at 0 (a single step is at t_s)."""
-    from ..errors import DataError                 # a ValueError: one line for the CLI
+    from ..errors import DataError  # a ValueError: one line for the CLI
     if not (1 <= n_sample <= n_train):
         raise DataError(f"steps: expected 1 to {n_train} DDIM steps (the model's T), found "
                         f"{n_sample}")

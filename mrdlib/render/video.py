@@ -281,7 +281,7 @@ def _check_audio(audio, sr) -> None:
     check_finite("write_video audio", a)
 
 
-def _audio_file(audio, sr, duration: float, work: str, path: str) -> str:
+def _audio_file(audio, sr, duration: float, work: str, path: str = "video") -> str:
     """A file ffmpeg can read for ``audio`` (a path as is; an array written as 16-bit wav,
     trimmed to ``duration`` seconds, a block at a time: no copy of the whole song). A write that
     fails (full disk, ``ulimit -f``) is an OSError naming the video ``path``."""
