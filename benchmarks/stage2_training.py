@@ -10,7 +10,8 @@ Per checkpoint: ``steps``; ``minutes`` (cumulative CPU time of training, all thr
 ``course`` / ``from_noise`` metrics (FID_k, FID_g, BAS, PFC). Stage 1's metrics are the
 reference line. The course model's ``profiles.COURSE_TRAIN_STEPS`` was read from this curve.
 The run trains on one thread (the course model on the profile's two), so its weights are the
-same recipe's, not bit-identical to the course model's.
+same recipe's, not bit-identical to the course model's. ``size_curve``: the same metrics against
+the denoiser's size (``SIZES``) at the course budget of 400 steps.
 """
 from __future__ import annotations
 
@@ -74,11 +75,44 @@ def main() -> int:
             print(steps, round(minutes, 2), {k: round(v, 3) for k, v in point["course"].items()},
                   {k: round(v, 3) for k, v in point["from_noise"].items()}, flush=True)
     figures = {"checkpoints": list(CHECKPOINTS), "course_train_steps": prof.diffusion_train.steps,
-               "data_minutes": prep_minutes, "stage1": stage1, "curve": curve}
+               "data_minutes": prep_minutes, "stage1": stage1, "curve": curve,
+               "size_curve": size_curve(prof, cfg, data, norm, mu, sd, cm, held, course,
+                                        from_noise)}
     path = write_result("stage2_training", figures)
     _plot(figures, path[:-5] + ".png")
     print("wrote", path)
     return 0
+
+
+#: Denoiser sizes of the size curve (the course model is ``d64``), each trained with the course
+#: recipe's 400 steps.
+SIZES = {"d32": {"d": 32, "ff": 64}, "d64": {}, "d128": {"d": 128, "ff": 256},
+         "d128_4layers": {"d": 128, "ff": 256, "layers": 4}}
+
+
+def size_curve(prof, cfg, data, norm, mu, sd, cm, held, course, from_noise) -> list:
+    """Stage 2's metrics against the denoiser's size at the course budget (400 steps, one
+    thread): name, parameters, training CPU-minutes, course and from-noise scores."""
+    from mrdlib.diffusion.data import contrastive_music_embedder
+    from mrdlib.diffusion.model import seeded_model
+    from mrdlib.diffusion.train import train
+    out = []
+    for name, change in SIZES.items():
+        sized = dataclasses.replace(cfg, denoiser=dataclasses.replace(cfg.denoiser, **change))
+        model = seeded_model(prof.diffusion_train.seed, sized, norm, music_mean=mu, music_std=sd)
+        n_params = sum(p.numel() for p in model.parameters())
+        tcfg = dataclasses.replace(prof.diffusion_train, threads=1)
+        t = time.process_time()
+        ema = train(model, data, tcfg, progress=False).model
+        minutes = (time.process_time() - t) / 60
+        ema.attach(cm.motion_encoder, contrastive_music_embedder(cm))
+        point = {"name": name, "parameters": int(n_params), "minutes": minutes,
+                 "course": score(refine_all(ema, held, course), held),
+                 "from_noise": score(refine_all(ema, held, from_noise), held)}
+        out.append(point)
+        print(name, n_params, round(minutes, 2), round(point["course"]["fid_k"], 2),
+              round(point["from_noise"]["fid_k"], 2), flush=True)
+    return out
 
 
 def replot(json_path: str) -> None:

@@ -73,6 +73,7 @@ class Motion:
         check_finite("Motion.rotations", self.rotations)
         check_axis_angle("Motion.rotations", self.rotations)
         check_finite("Motion.root", self.root)
+        check_root_range("Motion.root", self.root)
 
     # ---- basic views -------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -322,6 +323,21 @@ class MotionNormalizer:
             raise DataError(f"{path}: expected a JSON normaliser, "
                             f"found invalid JSON ({e})") from None
         return cls.from_state_dict(state)
+
+
+#: The farthest a root (or joint) may be from the origin, in metres (100 km): a dancer is never
+#: that far, and beyond it float32 rendering and the metrics' squared velocities lose or overflow
+#: (a root at 9e299 m rendered a blank image and exited 0).
+MAX_METRES = 1e5
+
+
+def check_root_range(name: str, root) -> None:
+    """DataError naming ``name`` unless every coordinate of the finite array ``root`` is within
+    ``MAX_METRES`` of the origin."""
+    if root.size and max(float(root.max()), -float(root.min())) > MAX_METRES:
+        largest = max(float(root.max()), -float(root.min()))
+        raise DataError(f"{name}: expected positions within {MAX_METRES:g} m of the origin, "
+                        f"found {largest:g} m")
 
 
 def check_axis_angle(name: str, aa) -> None:

@@ -10,6 +10,7 @@ import collections
 import os
 import pickle
 import pickletools
+import re
 import struct
 import subprocess
 import sys
@@ -873,3 +874,46 @@ def test_complex_audio_arrays_are_refused_not_truncated_to_their_real_part(dtype
         audio.load_audio(y, 22050)
     with pytest.raises(AudioError, match="expected a numeric array of samples"):
         Music.load(y, sr=22050)
+
+
+# ---- extreme finite values: a root beyond the body's range ------------------------------------
+
+@pytest.mark.parametrize("trans", [9e299, 1e200, -2e5])
+def test_a_root_far_from_the_origin_is_refused_naming_the_file(tmp_path, trans):
+    """Finite but absurd translations passed the finite checks, then overflowed in float32 (a
+    blank image, exit 0)."""
+    import pickle
+
+    from mrdlib.data import aistpp
+    poses = np.zeros((4, 72))
+    root = np.zeros((4, 3))
+    root[2, 0] = trans
+    path = tmp_path / "far.pkl"
+    with open(path, "wb") as f:
+        pickle.dump({"smpl_poses": poses, "smpl_trans": root, "smpl_scaling": np.array([1.0])}, f)
+    with pytest.raises(DataError, match=rf"far\.pkl: smpl_trans / smpl_scaling \(the root in "
+                                        rf"metres\): expected positions within 100000 m of the "
+                                        rf"origin, found {re.escape(f'{abs(trans):g}')} m"):
+        aistpp.load_motion(str(path))
+
+
+def test_a_finedance_root_far_from_the_origin_is_refused(tmp_path):
+    from mrdlib.data import finedance
+    a = np.zeros((3, 315))
+    a[:, 3:] = np.tile([1, 0, 0, 0, 1, 0], 52)          # identity 6D rotations
+    a[1, 2] = 1e200
+    path = tmp_path / "far.npy"
+    np.save(path, a)
+    with pytest.raises(DataError, match=r"far\.npy: the root \(columns 0-2\): expected positions "
+                                        r"within 100000 m of the origin, found 1e\+200 m"):
+        finedance.load_motion(str(path))
+
+
+def test_a_motion_takes_roots_up_to_the_limit_and_refuses_beyond():
+    from mrdlib.motion import MAX_METRES, Motion
+    root = np.zeros((2, 3))
+    root[1, 1] = -MAX_METRES
+    assert Motion(np.zeros((2, 24, 3)), root, 30).root[1, 1] == -MAX_METRES
+    root[1, 1] = np.nextafter(-MAX_METRES, -np.inf)
+    with pytest.raises(DataError, match=r"Motion\.root: expected positions within 100000 m"):
+        Motion(np.zeros((2, 24, 3)), root, 30)

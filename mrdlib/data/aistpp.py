@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import DataError, check_finite, describe_keys, real_array
 from ..io_utils import atomic_write_bytes, check_regular_file
-from ..motion import N_JOINTS, Motion, check_axis_angle
+from ..motion import N_JOINTS, Motion, check_axis_angle, check_root_range
 from . import safe_pickle
 
 FPS = 60
@@ -68,6 +68,7 @@ def load_motion(path) -> Motion:
     with np.errstate(over="ignore"):
         root = trans / scaling[0]
     check_finite(f"{path}: smpl_trans / smpl_scaling (the root in metres)", root)
+    check_root_range(f"{path}: smpl_trans / smpl_scaling (the root in metres)", root)
     name = os.path.splitext(os.path.basename(path))[0]
     return Motion(poses.reshape(-1, N_JOINTS, 3), root, FPS,
                   meta={"source": path, "name": name, "format": "aistpp"})

@@ -13,7 +13,7 @@ import numpy as np
 from .. import rotations as rot
 from ..errors import DataError, check_finite
 from ..io_utils import atomic_path, check_regular_file
-from ..motion import N_JOINTS, Motion
+from ..motion import N_JOINTS, Motion, check_root_range
 
 FPS = 30
 N_FINEDANCE_JOINTS = 52
@@ -83,6 +83,7 @@ def load_motion(path) -> Motion:
         aa[:, :N_BODY] = rot.matrix_to_axis_angle(rot.rotation_6d_to_matrix(six))
     except DataError as e:
         raise DataError(f"{path}: the 6D rotations (columns 3-314): {e}") from None
+    check_root_range(f"{path}: the root (columns 0-2)", a[:, :3])
     name = os.path.splitext(os.path.basename(path))[0]
     return Motion(aa, a[:, :3], FPS, meta={"source": path, "name": name, "format": "finedance"})
 

@@ -18,6 +18,10 @@ import numpy as np
 
 from ..errors import DataError, check_positive, describe
 
+#: The largest joint coordinate the metrics take (100 km): squares of larger velocities overflow
+#: (pfc on 1e300 returned NaN).
+from ..motion import MAX_METRES  # noqa: F401  (named once, in motion)
+
 #: Joint counts the protocol knows: SMPL (AIST++) and FineDance's 22-joint body.
 SUPPORTED_JOINTS = (22, 24)
 
@@ -87,9 +91,6 @@ def get_protocol(protocol) -> FeatureProtocol:
                         f"found {protocol!r}") from None
 
 
-#: The largest joint coordinate the metrics take, in metres (100 km): a dancer is never that far
-#: from the origin, and squares of larger velocities overflow (pfc on 1e300 returned NaN).
-MAX_METRES = 1e5
 
 
 def as_joints(joints, name: str = "joints", min_frames: int = 1) -> np.ndarray:
