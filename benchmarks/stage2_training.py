@@ -98,7 +98,9 @@ def size_curve(prof, cfg, data, norm, mu, sd, cm, held, course, from_noise) -> l
     from mrdlib.diffusion.train import train
     out = []
     for name, change in SIZES.items():
-        sized = dataclasses.replace(cfg, denoiser=dataclasses.replace(cfg.denoiser, **change))
+        width = change.get("d", cfg.denoiser.d)           # the fusion's tokens are as wide
+        sized = dataclasses.replace(cfg, denoiser=dataclasses.replace(cfg.denoiser, **change),
+                                    fusion=dataclasses.replace(cfg.fusion, d=width))
         model = seeded_model(prof.diffusion_train.seed, sized, norm, music_mean=mu, music_std=sd)
         n_params = sum(p.numel() for p in model.parameters())
         tcfg = dataclasses.replace(prof.diffusion_train, threads=1)
