@@ -73,9 +73,6 @@ SEEDS = (0, 1, 2)
 SWEEP = ((3, 2, 3.0), (10, 2, 1.0), (10, 2, 3.0), (30, 2, 1.0), (30, 2, 3.0), (30, 3, 2.0),
          (60, 3, 1.0), (60, 3, 2.0), (100, 3, 1.0), (100, 4, 2.0), (200, 4, 1.0))
 NOISE_LEVELS = (1, 3, 10, 30, 60, 100, 200, 400, 700, 999)
-ABLATION_ROWS = ("full", "no_music", "no_beats", "no_candidates", "no_music_emb",
-                 "concat_fusion")
-
 
 def summarise(per_seed: list, reference: list | None = None) -> dict:
     """Rows of one method over seeds ([(metrics, joints)]) -> the mean metrics and FID_k per seed
@@ -89,21 +86,23 @@ def summarise(per_seed: list, reference: list | None = None) -> dict:
     return m
 
 
-def informativeness(prof, cm, model, candidates_from: str) -> dict:
-    """Reconstruction errors by noise level on the validation windows (both dancers of each
-    song). ``candidates_from``: "training" (the top-k training windows for each window's music,
-    as stage 1 finds them for held-out music) or "other_dancer" (retrieval within the split,
-    own dance excluded: mostly the other dancer of the same music, the best case)."""
+def informativeness(windows, cm, model, candidates_from: str) -> dict:
+    """Reconstruction errors by noise level on the validation windows (``validation_windows``:
+    both dancers of each song). ``candidates_from``: "training" (the top-k training windows for
+    each window's music, as stage 1 finds them for held-out music) or "other_dancer" (retrieval
+    within the split, own dance excluded: mostly the other dancer of the same music, the best
+    case)."""
     from mrdlib.diffusion.data import training_data
     from mrdlib.diffusion.diagnostics import reconstruction_errors
-    val, train_windows = _validation_windows(prof)
+    val, train_windows = windows
     kw = {"bank": train_windows} if candidates_from == "training" else {"exclude": "dance"}
     data, *_ = training_data(val, cm, model.cfg.fusion.n_candidates,
                              normalizer=model.normalizer, **kw)
     return reconstruction_errors(model, data, NOISE_LEVELS, song=np.asarray(val.music_id))
 
 
-def _validation_windows(prof):
+def validation_windows(prof):
+    """(validation windows of the course world, both dancers of each song; training windows)."""
     from mrdlib.course import zoo
     from mrdlib.data.windows import paired_windows
     world = zoo.course_world(prof)
@@ -112,13 +111,13 @@ def _validation_windows(prof):
     return val, zoo.contrastive_data(prof).train
 
 
-def candidate_oracle(prof, cm, normalizer) -> dict:
+def candidate_oracle(windows, cm, normalizer) -> dict:
     """How close a candidate's pose is to its target (mean squared difference, normalised
     space) on the validation windows: the best training-window candidate, the other dancer of
     the same music at the same time, and, for scale, the mean pose (predicting 0 change)."""
     from mrdlib.contrastive import embed_motion, retrieve
     from mrdlib.diffusion.data import contrastive_music_embedder
-    val, train_windows = _validation_windows(prof)
+    val, train_windows = windows
     x = np.asarray(normalizer.transform(np.asarray(val.motion, np.float32)))
     bank = np.asarray(train_windows.motion, np.float32)
     xb = np.asarray(normalizer.transform(bank))
@@ -187,13 +186,13 @@ def main() -> int:
     # -- how informative the candidates are -----------------------------------------------
     t0 = time.perf_counter()
     other_rule = dance_rule_model(prof, cm)
+    windows = validation_windows(prof)
     figures["informativeness"] = {
         "noise_levels": list(NOISE_LEVELS),
-        "course_model": informativeness(prof, cm, models[0], "training"),
-        "course_model_other_dancer": informativeness(prof, cm, models[0], "other_dancer"),
-        "dance_rule_model": informativeness(prof, cm, other_rule, "training"),
-        "dance_rule_model_other_dancer": informativeness(prof, cm, other_rule, "other_dancer"),
-        "oracle": candidate_oracle(prof, cm, models[0].normalizer)}
+        **{f"{label}{suffix}": informativeness(windows, cm, m, source)
+           for label, m in (("course_model", models[0]), ("dance_rule_model", other_rule))
+           for suffix, source in (("", "training"), ("_other_dancer", "other_dancer"))},
+        "oracle": candidate_oracle(windows, cm, models[0].normalizer)}
     figures["informativeness_seconds"] = time.perf_counter() - t0
 
     # -- the course setting, chosen on the validation songs --------------------------------
@@ -266,25 +265,21 @@ def main() -> int:
                                  if len(r["fid_k_seeds"]) > 1}
 
     # -- the condition ablation of seed 0 (the shape notebook 08 reads) -------------------------
+    ablation_runs = {
+        "course": {"full": "stage2", **{f"no_{c}": f"stage2_no_{c}" for c in CONDITIONS},
+                   "concat_fusion": "concat_fusion"},
+        "from_noise": {"full": "stage2_from_noise",
+                       "no_candidates": "stage2_from_noise_no_candidates"}}
     ablation = {}
-    for setting, prefix in (("course", "stage2"), ("from_noise", "stage2_from_noise")):
-        full = runs[prefix][0]
-        rows = {"full": {**full[0], "change_m": 0.0}}
-        for row in ABLATION_ROWS[1:]:
-            key = "concat_fusion" if row == "concat_fusion" else f"stage2_{row}"
-            if setting == "from_noise":
-                if row == "no_candidates":
-                    key = "stage2_from_noise_no_candidates"
-                else:
-                    continue
-            m, j = runs[key][0]
-            rows[row] = {**m, "change_m": mean_distance(j, full[1])}
-        ablation[setting] = rows
+    for setting, names in ablation_runs.items():
+        full = j0[names["full"]]
+        ablation[setting] = {row: {**runs[name][0][0], "change_m": mean_distance(j0[name], full)}
+                             for row, name in names.items()}
     figures["ablation"] = ablation
     figures["condition_change_m"] = {c: ablation["course"][f"no_{c}"]["change_m"]
                                      for c in CONDITIONS}
     figures["sdedit_noise_change_m"] = mean_distance(
-        refine_all(models[0], held, course),
+        j0["stage2"],
         [refine(s.stage1.motion_mg, s.features, s.candidates, models[0], seed=1000 + i,
                 progress=False, **course).joints() for i, s in enumerate(held.songs)])
 

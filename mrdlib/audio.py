@@ -37,6 +37,7 @@ from . import beats as beat_tracking
 from .beats import START_BPM  # noqa: F401 (the tracker's tempo prior, re-exported)
 from .beats import TIGHTNESS as BEAT_TIGHTNESS
 from .errors import AudioError, MrdError, TruncatedAudioWarning, describe
+from .io_utils import file_kind
 
 FEATURE_FPS = 30                      #: frames per second of every music feature (= motion fps)
 HOP = 512                             #: STFT hop in samples at FEATURE_SR: one hop = one frame
@@ -221,7 +222,7 @@ def _regular_file(path: str) -> str:
     if stat.S_ISDIR(st.st_mode):
         raise AudioError(f"{path}: expected an audio file, found a directory")
     if not stat.S_ISREG(st.st_mode):
-        raise AudioError(f"{path}: expected an audio file, found a {_file_kind(st.st_mode)}, "
+        raise AudioError(f"{path}: expected an audio file, found {file_kind(st.st_mode)}, "
                          f"not a regular file")
     if st.st_size == 0:
         raise AudioError(f"{path}: audio file is empty (0 bytes)")
@@ -235,14 +236,6 @@ def _regular_file(path: str) -> str:
         raise AudioError(f"{path}: expected an audio file, found a playlist (#EXTM3U); "
                          f"playlists and streams are not read: give the audio file itself")
     return real
-
-
-def _file_kind(mode: int) -> str:
-    for test, kind in ((stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
-                       (stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISSOCK, "socket")):
-        if test(mode):
-            return kind
-    return "special file"
 
 
 def _decode_with_soundfile(source) -> np.ndarray:

@@ -388,8 +388,14 @@ def check_regular_file(path, what: str) -> str:
                         f"{found.get(e.errno, e.strerror or type(e).__name__)}") from None
     if stat.S_ISREG(mode):
         return path
+    raise DataError(f"{path}: expected {what}, found {file_kind(mode)}")
+
+
+def file_kind(mode: int) -> str:
+    """What a ``stat`` mode that is not a regular file names: "a directory", "a character
+    device", "a block device", "a FIFO (named pipe)", "a socket" or "a special file"."""
+    import stat
     kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
              (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
              (stat.S_ISSOCK, "a socket"))
-    found = next((name for test, name in kinds if test(mode)), "not a regular file")
-    raise DataError(f"{path}: expected {what}, found {found}")
+    return next((name for test, name in kinds if test(mode)), "a special file")

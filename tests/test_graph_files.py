@@ -273,6 +273,16 @@ def _zeros_npz(path, others, name, shape, dtype="<f8"):
                 left -= min(left, len(chunk))
 
 
+def _load_error_with_peak(base):
+    """(the one-line error of loading ``base``, the peak traced bytes while loading it)."""
+    tracemalloc.start()
+    try:
+        msg = load_error(base)
+        return msg, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def test_a_compression_bomb_is_refused_before_it_is_unpacked(base):
     """160 MiB of zeros deflate to 160 kB: refused by the sizes the zip declares (budget 64 MiB +
     32 x the file), with nothing unpacked (the other arrays are read in none of it)."""
@@ -282,12 +292,7 @@ def test_a_compression_bomb_is_refused_before_it_is_unpacked(base):
     assert size < 1 << 20
     with zipfile.ZipFile(base + ".npz") as z:
         declared = sum(i.file_size for i in z.infolist())
-    tracemalloc.start()
-    try:
-        msg = load_error(base)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    msg, peak = _load_error_with_peak(base)
     assert msg == (f"{base}.npz: expected arrays of at most {mg.npz_budget(size)} bytes unpacked "
                    f"(64 MiB + 32 x the file's {size} bytes), found entries declaring {declared} "
                    f"bytes")
@@ -307,12 +312,7 @@ def test_a_header_that_declares_more_than_its_entry_holds_allocates_nothing(base
                     f.write(value.tobytes())
                 else:
                     np.lib.format.write_array(f, value)
-    tracemalloc.start()
-    try:
-        msg = load_error(base)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    msg, peak = _load_error_with_peak(base)
     n = len(a["take_rotations"]) * 72 * 8
     assert msg == (f"{base}.npz: take_rotations.npy: expected its .npy header (shape "
                    f"(1000000000, 24, 3), float64: 576000000000 bytes) to match the entry's {n} "

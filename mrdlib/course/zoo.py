@@ -30,6 +30,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,19 +64,10 @@ def cache_dir() -> Path:
 
 def source_fingerprint(*relative_paths: str) -> str:
     """sha256 of mrdlib source files or folders (paths relative to the package, e.g.
-    ``"contrastive"``, ``"audio.py"``): any edit to the code that makes a model changes its key."""
-    pkg = Path(__file__).resolve().parent.parent          # the mrdlib package
-    h = hashlib.sha256()
-    for rel in relative_paths:
-        p = pkg / rel
-        if p.is_dir():
-            files = sorted(p.rglob("*.py"))
-        else:
-            files = sorted(pkg.glob(rel)) if "*" in rel else [p]
-        for f in files:
-            if f.exists():
-                h.update(str(f.relative_to(pkg)).encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()
+    ``"contrastive"``, ``"audio.py"``): any edit to the code that makes a model changes its key
+    (the per-file hashes of ``source_hashes``, hashed together)."""
+    blob = json.dumps(source_hashes(*relative_paths), sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
 
 
 def cache_key(**parts) -> str:
@@ -133,7 +125,6 @@ def cached_model(kind: str, profile: str, key, train: Callable[[], tuple], load:
             shutil.rmtree(final, ignore_errors=True)
     announce(f"first run: training the {kind} model of the {profile} profile; it is cached in "
              f"{final.parent} for later runs", progress)
-    import time
     t0 = time.perf_counter()
     model, meta = train()
     seconds = time.perf_counter() - t0
@@ -178,9 +169,9 @@ REMAKE_COMMAND = "make course-models"
 
 
 def source_hashes(*relative_paths: str) -> dict:
-    """{path relative to mrdlib: SHA-256} of the source files named by ``relative_paths`` (as
-    ``source_fingerprint`` reads them; line endings normalised, so a Windows checkout gives the
-    same hashes)."""
+    """{path relative to mrdlib: SHA-256} of the source files named by ``relative_paths`` (a
+    folder: its ``.py`` files; a glob; a file; missing ones are skipped). Line endings are
+    normalised, so a Windows checkout gives the same hashes."""
     pkg = Path(__file__).resolve().parent.parent
     found = {}
     for rel in relative_paths:
@@ -507,8 +498,6 @@ def diffusion(profile=None, *, retrieval: bool = True, steps: int | None = None,
     other seeds train into the cache). ``model.meta`` holds the training
     history and timing. The cache key covers the configs, the data, the contrastive model and
     ``DIFFUSION_TRAINING_SOURCES``."""
-    import time
-
     from ..contrastive.train import fixed_threads
     from ..diffusion.data import contrastive_music_embedder, training_data
     from ..diffusion.model import seeded_model
