@@ -99,3 +99,20 @@ def test_reconstruction_errors_checks_its_inputs(course):
     with torch.no_grad():
         want = float(((model.predict_x0(x_t, tt, c.memory, c.film) - x0) ** 2).mean())
     assert exact["matched"][0] == pytest.approx(want, rel=1e-6)
+    # "none": the same x_t, the candidates (only they) replaced by their learned null
+    only_candidates = {k: torch.full((2,), k == "candidates") for k in
+                       ("music", "beats", "candidates", "music_emb")}
+    c_none = model.condition(one.conds(torch.arange(2)), only_candidates)
+    with torch.no_grad():
+        want_none = float(((model.predict_x0(x_t, tt, c_none.memory, c_none.film) - x0) ** 2)
+                          .mean())
+    assert exact["none"][0] == pytest.approx(want_none, rel=1e-6)
+    assert exact["none"][0] != pytest.approx(want, rel=1e-9)   # nulling them changes x0_hat
+
+
+def test_training_data_names_an_unknown_exclusion_rule(course):
+    from mrdlib.diffusion.data import training_data
+    cm, model, _, val = course
+    with pytest.raises(DataError, match=r"exclude: expected one of \('song', 'dance'\), found "
+                                        r"'take'"):
+        training_data(val, cm, 3, normalizer=model.normalizer, exclude="take")
